@@ -1,0 +1,1 @@
+"""pinbal: optimal-control balance of jointed bodies (Atkeson & Stephens 2007)."""

@@ -1,0 +1,68 @@
+"""The balance problem for box-DDP: a body just after a push, the paper's criterion over a finite
+horizon, and the LQR value x'Px of the same criterion as the terminal cost (the paper's criterion
+is over an unbounded time; the terminal value stands for the tail)."""
+from __future__ import annotations
+
+import numpy as np
+
+from pinbal.body import Body
+from pinbal.criterion import Criterion, default_velocity_weight
+from pinbal.dynamics import TIME_STEP, Dynamics
+from pinbal.lqr import upright_lqr
+from pinbal.perturbation import pushed_state
+from solvers.boxddp import Derivatives
+
+DEFAULT_HORIZON = 4.0  # seconds
+
+
+class BalanceProblem:
+    """Implements solvers.boxddp.Problem for a pushed body."""
+
+    def __init__(
+        self,
+        body: Body,
+        push: float,
+        horizon: float = DEFAULT_HORIZON,
+        velocity_weight: float | None = None,
+        angle_weight: float = 1.0,
+        torque_weight: float = 0.002,
+        dt: float = TIME_STEP,
+    ):
+        if velocity_weight is None:
+            velocity_weight = default_velocity_weight(body.name)
+        self.body = body
+        self.push = float(push)
+        self.dt = dt
+        self.dynamics = Dynamics(body, dt)
+        self.criterion = Criterion(
+            dt=dt, q_lower=body.q_lower, q_upper=body.q_upper, angle_weight=angle_weight,
+            velocity_weight=velocity_weight, torque_weight=torque_weight,
+        )
+        self.lqr = upright_lqr(self.dynamics, self.criterion)
+        self.x0 = pushed_state(body, push)
+        self.horizon = int(round(horizon / dt))
+        self.u_lower = -body.tau_limit
+        self.u_upper = body.tau_limit
+
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self.dynamics.step(x, u)
+
+    def terminal_cost(self, x: np.ndarray) -> float:
+        return float(x @ self.lqr.P @ x)
+
+    def cost(self, xs: np.ndarray, us: np.ndarray) -> float:
+        """Optimised cost: running criterion with the soft joint limits, plus the terminal value."""
+        return float(np.sum(self.criterion.running_cost(xs[:-1], us))) + self.terminal_cost(xs[-1])
+
+    def paper_cost(self, xs: np.ndarray, us: np.ndarray) -> float:
+        """The paper's criterion (no joint-limit term) plus the terminal value."""
+        return float(np.sum(self.criterion.paper_cost(xs[:-1], us))) + self.terminal_cost(xs[-1])
+
+    def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
+        fx, fu = self.dynamics.jacobians(xs[:-1], us)
+        lx, lu, lxx, luu = self.criterion.derivatives(xs[:-1], us)
+        P = self.lqr.P
+        return Derivatives(
+            fx=fx, fu=fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=None,
+            terminal_lx=2.0 * P @ xs[-1], terminal_lxx=2.0 * P,
+        )

@@ -1,0 +1,227 @@
+"""Box-constrained differential dynamic programming (Tassa, Mansard & Todorov 2014).
+
+For x_{i+1} = f(x_i, u_i), cost J = sum_i l(x_i, u_i) + l_N(x_N), u_lower <= u_i <= u_upper.
+Backward pass, from V_N = l_N:
+
+    Qx  = lx + fx' Vx          Qu  = lu + fu' Vx
+    Qxx = lxx + fx' Vxx fx     Quu = luu + fu' Vxx fu     Qux = lux + fu' Vxx fx
+
+k = argmin 0.5 k'(Quu + mu I)k + Qu'k over the box u_lower - u_i <= k <= u_upper - u_i (proxsuite,
+skipped when the unconstrained step is inside the box); K = -Quu_ff^-1 Qux_f on the free rows,
+zero on the clamped ones; full value update
+
+    Vx  = Qx + K'Quu k + K'Qu + Qux'k
+    Vxx = Qxx + K'Quu K + K'Qux + Qux'K.
+
+Forward pass: u_i = clip(u_i + alpha k_i + K_i (x_i - xbar_i)), a backtracking line search on
+alpha accepting when the actual reduction is at least ACCEPT_RATIO of the expected one
+dV(alpha) = -(alpha sum k'Qu + alpha^2/2 sum k'Quu k). Stop when the expected reduction of a
+full step falls below the tolerance.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from scipy.linalg.lapack import dpotrf, dpotrs
+
+from solvers.qp import solve_box_qp
+
+ACCEPT_RATIO = 0.1
+STEP_SIZES = tuple(0.5**i for i in range(11))
+MU_MIN, MU_MAX, MU_FACTOR = 1e-9, 1e10, 10.0
+
+
+@dataclass(frozen=True)
+class Derivatives:
+    """Stacked first and Gauss-Newton second derivatives at every knot (N of them)."""
+
+    fx: np.ndarray  # (N, nx, nx)
+    fu: np.ndarray  # (N, nx, nu)
+    lx: np.ndarray  # (N, nx)
+    lu: np.ndarray  # (N, nu)
+    lxx: np.ndarray  # (N, nx, nx)
+    luu: np.ndarray  # (N, nu, nu)
+    lux: np.ndarray | None  # (N, nu, nx) or None for zero
+    terminal_lx: np.ndarray  # (nx,)
+    terminal_lxx: np.ndarray  # (nx, nx)
+
+
+class Problem(Protocol):
+    """What box-DDP needs of an optimal control problem."""
+
+    x0: np.ndarray
+    horizon: int
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray: ...
+
+    def cost(self, xs: np.ndarray, us: np.ndarray) -> float: ...
+
+    def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives: ...
+
+
+@dataclass
+class Solution:
+    """Trajectory, local feedback law u = us_i + k-free + K_i (x - xs_i), and value function."""
+
+    xs: np.ndarray  # (N+1, nx)
+    us: np.ndarray  # (N, nu)
+    k: np.ndarray  # (N, nu), last feed-forward step
+    K: np.ndarray  # (N, nu, nx)
+    Vx: np.ndarray  # (N+1, nx)
+    Vxx: np.ndarray  # (N+1, nx, nx)
+    cost: float
+    iterations: int
+    converged: bool
+    reason: str
+    cost_history: list[float] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Guess:
+    """An initial guess: controls, optionally with a reference trajectory and feedback gains
+    (then the first rollout is closed loop: u_i = us_i + K_i (x_i - xs_i))."""
+
+    us: np.ndarray
+    xs: np.ndarray | None = None
+    K: np.ndarray | None = None
+
+
+def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
+    """Simulate the guess from x0, controls clipped to the box."""
+    n_steps = problem.horizon
+    xs = np.empty((n_steps + 1, len(problem.x0)))
+    us = np.empty((n_steps, len(problem.u_lower)))
+    xs[0] = problem.x0
+    for i in range(n_steps):
+        u = guess.us[i]
+        if guess.K is not None:
+            u = u + guess.K[i] @ (xs[i] - guess.xs[i])
+        us[i] = np.clip(u, problem.u_lower, problem.u_upper)
+        xs[i + 1] = problem.step(xs[i], us[i])
+    return xs, us
+
+
+class _NotPositiveDefinite(Exception):
+    pass
+
+
+def _backward(problem: Problem, d: Derivatives, us: np.ndarray, mu: float, k_warm: np.ndarray):
+    n_steps, nx = d.lx.shape
+    nu = d.lu.shape[1]
+    k = np.zeros((n_steps, nu))
+    K = np.zeros((n_steps, nu, nx))
+    Vx = np.empty((n_steps + 1, nx))
+    Vxx = np.empty((n_steps + 1, nx, nx))
+    Vx[-1], Vxx[-1] = d.terminal_lx, d.terminal_lxx
+    dv1 = dv2 = 0.0
+    eye = mu * np.eye(nu)
+    rhs = np.empty((nu, nx + 1))
+    for i in range(n_steps - 1, -1, -1):
+        fx, fu, vx, vxx = d.fx[i], d.fu[i], Vx[i + 1], Vxx[i + 1]
+        vxx_fx = vxx @ fx
+        vxx_fu = vxx @ fu
+        qx = d.lx[i] + fx.T @ vx
+        qu = d.lu[i] + fu.T @ vx
+        qxx = d.lxx[i] + fx.T @ vxx_fx
+        quu = d.luu[i] + fu.T @ vxx_fu
+        qux = fu.T @ vxx_fx
+        if d.lux is not None:
+            qux = qux + d.lux[i]
+        quu_reg = quu + eye
+        factor, info = dpotrf(quu_reg, lower=1, clean=0, overwrite_a=0)
+        if info != 0:
+            raise _NotPositiveDefinite
+        rhs[:, 0] = qu
+        rhs[:, 1:] = qux
+        gains, _ = dpotrs(factor, rhs, lower=1)
+        ki, Ki = -gains[:, 0], -gains[:, 1:]
+        lower, upper = problem.u_lower - us[i], problem.u_upper - us[i]
+        if not (np.all(ki >= lower) and np.all(ki <= upper)):
+            box = solve_box_qp(quu_reg, qu, lower, upper, warm_start=k_warm[i])
+            ki = box.k
+            Ki = np.zeros((nu, nx))
+            free = ~box.clamped
+            if free.any():
+                Ki[free] = -np.linalg.solve(quu_reg[np.ix_(free, free)], qux[free])
+        k[i], K[i] = ki, Ki
+        quu_k = quu @ ki
+        Vx[i] = qx + Ki.T @ quu_k + Ki.T @ qu + qux.T @ ki
+        kqux = Ki.T @ qux
+        vxx_i = qxx + Ki.T @ quu @ Ki + kqux + kqux.T
+        Vxx[i] = 0.5 * (vxx_i + vxx_i.T)
+        dv1 += ki @ qu
+        dv2 += ki @ quu_k
+    return k, K, Vx, Vxx, dv1, dv2
+
+
+def _forward(problem: Problem, xs, us, k, K, alpha):
+    new_xs = np.empty_like(xs)
+    new_us = np.empty_like(us)
+    new_xs[0] = problem.x0
+    for i in range(len(us)):
+        u = us[i] + alpha * k[i] + K[i] @ (new_xs[i] - xs[i])
+        new_us[i] = np.clip(u, problem.u_lower, problem.u_upper)
+        new_xs[i + 1] = problem.step(new_xs[i], new_us[i])
+    return new_xs, new_us
+
+
+def solve(
+    problem: Problem,
+    guess: Guess | None = None,
+    max_iterations: int = 300,
+    tolerance: float = 1e-9,
+    callback=None,
+) -> Solution:
+    """Minimise the problem's cost from the guess (zero controls by default)."""
+    nu = len(problem.u_lower)
+    if guess is None:
+        guess = Guess(us=np.zeros((problem.horizon, nu)))
+    xs, us = rollout(problem, guess)
+    cost = problem.cost(xs, us)
+    if not np.isfinite(cost):
+        raise FloatingPointError("the initial rollout has a non-finite cost")
+    history = [cost]
+    mu = MU_MIN
+    k = np.zeros_like(us)
+    K = np.zeros((len(us), nu, len(problem.x0)))
+    Vx = Vxx = None
+    reason, converged, iteration = "iteration limit", False, 0
+    for iteration in range(1, max_iterations + 1):
+        derivatives = problem.derivatives(xs, us)
+        while True:
+            try:
+                k, K, Vx, Vxx, dv1, dv2 = _backward(problem, derivatives, us, mu, k)
+                break
+            except _NotPositiveDefinite:
+                mu *= MU_FACTOR
+                if mu > MU_MAX:
+                    break
+        if mu > MU_MAX:
+            reason = "regularisation overflow (Quu never positive definite)"
+            break
+        expected_full = -(dv1 + 0.5 * dv2)
+        if expected_full < tolerance:
+            converged, reason = True, "expected reduction below tolerance"
+            break
+        for alpha in STEP_SIZES:
+            new_xs, new_us = _forward(problem, xs, us, k, K, alpha)
+            new_cost = problem.cost(new_xs, new_us)
+            expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
+            if np.isfinite(new_cost) and cost - new_cost >= ACCEPT_RATIO * expected:
+                break
+        else:
+            mu *= MU_FACTOR
+            if mu > MU_MAX:
+                reason = "line search failed at maximal regularisation"
+                break
+            continue
+        xs, us, cost = new_xs, new_us, new_cost
+        history.append(cost)
+        mu = max(MU_MIN, mu / MU_FACTOR)
+        if callback is not None:
+            callback(iteration, cost)
+    return Solution(xs, us, k, K, Vx, Vxx, cost, iteration, converged, reason, history)

@@ -1,0 +1,1 @@
+"""The paper's bodies as URDF files (installed as pinbal.urdf)."""

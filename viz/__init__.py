@@ -1,0 +1,1 @@
+"""Visualisation of pinbal results: meshcat replay and matplotlib figures."""

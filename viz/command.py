@@ -1,0 +1,72 @@
+"""The ``pinbal replay`` command: a saved trajectory in meshcat, served or as a static page."""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import click
+import meshcat
+
+from pinbal.errors import InputError
+from viz.replay import Result, load_result, prepare_scene, show_replay, side_view
+from viz.server import meshcat_server, write_static_html
+from viz.strobe import show_strobe
+
+def show(viewer: meshcat.Visualizer, result: Result, speed: float, strobe_dt: float) -> None:
+    """The whole scene: the replay on the left, the strobe views (unless strobe_dt is 0) beside and below."""
+    prepare_scene(viewer)
+    extent = show_replay(viewer, result, speed)
+    if strobe_dt > 0:
+        extent = show_strobe(viewer, result, strobe_dt, beside=extent)
+    side_view(viewer, extent)
+
+
+@click.command()
+@click.argument("result", type=click.Path(path_type=Path))
+@click.option("--strobe", "strobe_dt", type=click.FloatRange(min=0), default=0.25, show_default=True,
+              help="Seconds between the strobe's copies of the body; 0 for no strobe.")
+@click.option("--serve", is_flag=True,
+              help="Serve the replay on http://127.0.0.1 (this machine only) until Ctrl-C. "
+                   "The default when --html is not given.")
+@click.option("--html", "html_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write a self-contained page to FILE that plays the replay offline, with no server.")
+@click.option("--speed", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+              help="Playback speed: 1 is real time, 0.5 half speed.")
+@click.option("--port", type=click.IntRange(1, 65535), default=None,
+              help="Web port for --serve (default: the first free port from 7000).")
+def replay(result: Path, strobe_dt: float, serve: bool, html_path: Path | None, speed: float,
+           port: int | None) -> None:
+    """Replay a saved trajectory in meshcat, with a stroboscopic view.
+
+    RESULT is a result directory (from `pinbal solve --out DIR`) or its trajectory.npz. The page
+    shows the body from the side (it faces +x, to the right) with the push as a red arrow at t = 0:
+    the replay, looping, on the left; copies every --strobe seconds, fading in with time, overlaid
+    to its right and side by side below.
+
+    \b
+    Examples:
+      pinbal replay out/two_link --serve --speed 0.5
+      pinbal replay out/two_link/trajectory.npz --html two_link.html --strobe 0.5
+    """
+    try:
+        loaded = load_result(result)
+        with meshcat_server(port) as server:
+            viewer = server.visualizer()
+            show(viewer, loaded, speed, strobe_dt)
+            if html_path is not None:
+                click.echo(f"wrote {write_static_html(viewer, html_path)}")
+            if serve or html_path is None:
+                click.echo(f"replay of {loaded.source} at {server.web_url} (Ctrl-C to stop)")
+                _wait_for_interrupt()
+    except InputError as error:
+        click.echo(str(error), err=True)
+        sys.exit(2)
+
+
+def _wait_for_interrupt() -> None:
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        click.echo("stopped")

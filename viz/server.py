@@ -1,0 +1,129 @@
+"""A meshcat server bound to 127.0.0.1 only, run as a child process.
+
+meshcat's own server (spawned by ``meshcat.Visualizer()`` or ``meshcat-server``) listens on
+0.0.0.0 and [::]. This module runs meshcat's ZMQ-to-websocket bridge with its web page on the
+loopback address only. ``python -m viz.server [--port P]`` prints ``zmq_url=...`` and
+``web_url=...`` (or ``error=...``) on stdout; ``meshcat_server()`` starts it and kills it on exit.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import meshcat
+import tornado.ioloop
+import tornado.web
+from meshcat.servers.zmqserver import (
+    VIEWER_HTML,
+    VIEWER_ROOT,
+    StaticFileHandlerNoCache,
+    WebSocketHandler,
+    ZMQWebSocketBridge,
+)
+
+from pinbal.errors import InputError
+
+HOST = "127.0.0.1"
+
+
+class _LoopbackApplication(tornado.web.Application):
+    """meshcat's web application, listening on 127.0.0.1 whatever address it is given."""
+
+    def listen(self, port, address=None, **kwargs):
+        return super().listen(port, address=HOST, **kwargs)
+
+
+class _LoopbackBridge(ZMQWebSocketBridge):
+    """meshcat's bridge with the same routes, served by ``_LoopbackApplication``."""
+
+    def make_app(self):
+        return _LoopbackApplication([
+            (r"/static/(.*)", StaticFileHandlerNoCache, {"path": VIEWER_ROOT, "default_filename": VIEWER_HTML}),
+            (r"/", WebSocketHandler, {"bridge": self}),
+        ])
+
+
+@dataclass(frozen=True)
+class MeshcatServer:
+    """A running server: its process, the ZMQ address for clients and the page's URL."""
+
+    process: subprocess.Popen
+    zmq_url: str
+    web_url: str
+
+    def visualizer(self) -> meshcat.Visualizer:
+        """A client of this server (meshcat's "You can open the visualizer" notice silenced)."""
+        with contextlib.redirect_stdout(io.StringIO()):
+            return meshcat.Visualizer(zmq_url=self.zmq_url)
+
+
+@contextlib.contextmanager
+def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
+    """Run a loopback meshcat server on ``port`` (None: the first free port from 7000).
+
+    Raises InputError when the port is busy. The server process is killed on exit.
+    """
+    command = [sys.executable, "-u", "-m", "viz.server"] + ([] if port is None else ["--port", str(port)])
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        lines = dict(_read_line(process) for _ in range(2))
+        yield MeshcatServer(process, lines["zmq_url"], lines["web_url"])
+    finally:
+        process.kill()
+        process.wait()
+        process.stdout.close()
+
+
+def write_static_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
+    """Write the viewer's scene (and its animation) as a self-contained page that opens offline."""
+    path = Path(path)
+    try:
+        path.write_text(viewer.static_html(), encoding="utf-8")
+    except OSError as error:
+        raise InputError(f"cannot write {path}: {error.strerror}") from error
+    return path
+
+
+def _read_line(process: subprocess.Popen) -> tuple[str, str]:
+    line = process.stdout.readline().strip()
+    key, _, value = line.partition("=")
+    if key == "error":
+        raise InputError(value)
+    if key not in ("zmq_url", "web_url"):
+        raise InputError(f"the meshcat server did not start (exit status {process.wait()})")
+    return key, value
+
+
+def _exit_with_parent(loop: tornado.ioloop.IOLoop) -> None:
+    """Stop serving when the parent process dies (it may be killed before its finally runs)."""
+    parent = os.getppid()
+    tornado.ioloop.PeriodicCallback(lambda: os.getppid() != parent and loop.stop(), 500).start()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
+    port = parser.parse_args().port
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which stops us
+    try:
+        bridge = _LoopbackBridge(host=HOST, port=port)
+    except OSError as error:
+        print(f"error=port {port} on {HOST} is busy ({error.strerror}): choose another with --port", flush=True)
+        sys.exit(1)
+    print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"web_url={bridge.web_url}", flush=True)
+    sys.stdout = open(os.devnull, "w")  # nobody reads our stdout from now on
+    _exit_with_parent(bridge.ioloop)
+    bridge.run()
+
+
+if __name__ == "__main__":
+    main()
