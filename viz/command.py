@@ -1,6 +1,7 @@
 """The ``pinbal replay`` command: a saved trajectory in meshcat, served or as a static page."""
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from pathlib import Path
@@ -58,13 +59,16 @@ def replay(result: Path, strobe_dt: float, serve: bool, html_path: Path | None, 
                 click.echo(f"wrote {write_static_html(viewer, html_path)}")
             if serve or html_path is None:
                 click.echo(f"replay of {loaded.source} at {server.web_url} (Ctrl-C to stop)")
-                _wait_for_interrupt()
+                _serve_until_interrupted()
     except InputError as error:
         click.echo(str(error), err=True)
         sys.exit(2)
 
 
-def _wait_for_interrupt() -> None:
+def _serve_until_interrupted() -> None:
+    """Sleep until Ctrl-C (SIGINT) or SIGTERM, either of which stops the command cleanly."""
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, signal.default_int_handler)
     try:
         while True:
             time.sleep(3600)

@@ -43,6 +43,12 @@ def opacities(t: np.ndarray) -> np.ndarray:
     return np.ones(len(t)) if span == 0 else FIRST_OPACITY + (1 - FIRST_OPACITY) * (t - t[0]) / span
 
 
+def row_offsets(extents: list[Extent]) -> np.ndarray:
+    """Evenly spaced x offsets that leave at least ROW_GAP between neighbouring copies."""
+    overlaps = [left.xmax - right.xmin for left, right in zip(extents, extents[1:])]
+    return (max(overlaps, default=0.0) + ROW_GAP) * np.arange(len(extents))
+
+
 def show_strobe(viewer: meshcat.Visualizer, result: Result, dt: float = 0.25, beside: Extent | None = None,
                 node: str = "strobe") -> Extent:
     """Draw copies every ``dt`` s overlaid on one foot, and side by side on a ground below.
@@ -51,11 +57,9 @@ def show_strobe(viewer: meshcat.Visualizer, result: Result, dt: float = 0.25, be
     centred under the top row. Returns the rectangle both rows cover.
     """
     indices = strobe_indices(result.t, dt)
-    copies = [extent_of(result.body, result.q[[i]]) for i in indices]
-    overlaps = [left.xmax - right.xmin for left, right in zip(copies, copies[1:])]
-    spacing = max([result.body.foot_length, *overlaps]) + ROW_GAP
+    offsets = row_offsets([extent_of(result.body, result.q[[i]]) for i in indices])
     overlay = _draw_view(viewer[node]["overlay"], result, indices, np.zeros(len(indices)))
-    row = _draw_view(viewer[node]["row"], result, indices, spacing * np.arange(len(indices)))
+    row = _draw_view(viewer[node]["row"], result, indices, offsets)
     overlay_x = 0.0 if beside is None else beside.xmax + VIEW_GAP - overlay.xmin
     top = overlay.shifted(overlay_x) if beside is None else beside.union(overlay.shifted(overlay_x))
     row_x = (top.xmin + top.xmax - row.xmin - row.xmax) / 2
