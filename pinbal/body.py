@@ -24,6 +24,7 @@ class Body:
     """
 
     name: str
+    source: str  # how to load it again: a built-in name or the URDF's absolute path
     urdf_path: Path
     model: pin.Model
     joint_names: tuple[str, ...]
@@ -73,8 +74,10 @@ def load_body(body: str | Path, foot_scale: float = 1.0) -> Body:
     tau_limit[0] *= foot_scale
     push_frame = model.getFrameId("push")
     mass = float(sum(inertia.mass for inertia in model.inertias))
+    built_in = str(body) in BUILT_IN_BODIES
     return Body(
-        name=path.stem if str(body) not in BUILT_IN_BODIES else str(body),
+        name=str(body) if built_in else path.stem,
+        source=str(body) if built_in else str(path.resolve()),
         urdf_path=path,
         model=model,
         joint_names=joint_names,

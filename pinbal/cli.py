@@ -1,0 +1,97 @@
+"""The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from pinbal.body import BUILT_IN_BODIES, load_body
+from pinbal.errors import InputError
+from pinbal.problem import DEFAULT_HORIZON
+from pinbal.run import run_push, save_run, write_json
+
+
+def _common_options(command):
+    options = [
+        click.option("--body", "body_name", default="two_link", show_default=True,
+                     help=f"{', '.join(BUILT_IN_BODIES)}, or a path to a URDF obeying pinbal's conventions "
+                          "(root link 'foot' with a box collision, a 'push' link, revolute joints about 0 -1 0)."),
+        click.option("--push", type=float, default=15.0, show_default=True,
+                     help="Horizontal impulse at mid-torso, N s; positive pushes forward (+x)."),
+        click.option("--foot-scale", type=float, default=1.0, show_default=True,
+                     help="Foot size relative to the URDF's; scales the ankle torque limit (0.5 = half foot)."),
+        click.option("--horizon", type=float, default=DEFAULT_HORIZON, show_default=True,
+                     help="Optimization and simulation horizon, s (the LQR value is the terminal cost)."),
+        click.option("--velocity-weight", type=float, default=None,
+                     help="Weight of T*|qdot|^2 in the criterion [default: 1 for four_link, else 0]."),
+        click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path),
+                     help="Write the summary as JSON to this file."),
+        click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+                     help="Save trajectory.npz (t, q, v, tau, K) and summary.json in this folder."),
+        click.option("--quiet", is_flag=True, help="No progress lines."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
+def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet):
+    try:
+        if horizon <= 0.1:
+            raise InputError(f"horizon {horizon} s is too short: use more than 0.1 s")
+        body = load_body(body_name, foot_scale)
+        progress = None if quiet else (lambda line: click.echo(f"  {line}", err=True))
+        run = run_push(body, push, controller, progress=progress, horizon=horizon,
+                       velocity_weight=velocity_weight)
+    except InputError as error:
+        click.echo(f"pinbal: error: {error}", err=True)
+        sys.exit(2)
+    summary = run.summary
+    click.echo(_human_summary(summary))
+    if json_path is not None:
+        write_json(json_path, summary)
+    if out_dir is not None:
+        save_run(run, out_dir)
+        click.echo(f"saved {out_dir / 'trajectory.npz'} and {out_dir / 'summary.json'}")
+
+
+def _human_summary(s: dict) -> str:
+    angles = ", ".join(f"{j} [{lo:+.3f}, {hi:+.3f}]" for j, lo, hi in zip(s["joints"], s["q_min"], s["q_max"]))
+    torques = ", ".join(f"{j} {t:.1f}" for j, t in zip(s["joints"], s["tau_peak"]))
+    verdict = "FALLS" if s["falls"] else "balances"
+    return (
+        f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}: {verdict}, "
+        f"{s['strategy']} strategy, cost {s['cost']:.4f}\n"
+        f"  angles (rad): {angles}\n  peak torques (N m): {torques}"
+        f"{'  (ankle saturated)' if s['ankle_saturated'] else ''}\n"
+        f"  {s['iterations']} DDP iterations, {s['seconds']:.1f} s"
+    )
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def main():
+    """pinbal: optimal-control balance of jointed bodies (Atkeson & Stephens 2007).
+
+    A body standing on a foot is pushed at mid-torso; one quadratic criterion, optimized by
+    box-DDP over Pinocchio's dynamics, chooses the ankle, hip, squat or arm strategy.
+    """
+
+
+@main.command()
+@_common_options
+def solve(**options):
+    """Optimal balance after a push, by box-DDP (escaping local minima by continuation)."""
+    _run("ddp", **options)
+
+
+@main.command()
+@_common_options
+def lqr(**options):
+    """The LQR baseline: same criterion linearised at upright, torques clipped to the limits."""
+    _run("lqr", **options)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,131 @@
+"""Optimal balance for one push that escapes DDP's falling local minima.
+
+A single cold-started DDP falls into local minima for large pushes (a falling solution at
+17.5 N s next to a balancing hip strategy, on the two-link body). ``solve_push`` climbs a ladder
+of pushes (the paper's 2.5 N s grid, in the push's direction, up to the push). At each rung it
+screens several initial guesses for SCREEN_ITERATIONS iterations and refines the cheapest:
+
+- the closed-loop rollout of the previous rung's optimal feedback law (continuation in push size),
+- the LQR closed loop (the natural cold start),
+- for every joint and both signs, a saturated torque pulse of PULSE_SECONDS followed by the LQR
+  (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
+  above fall and the step can no longer be halved.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from pinbal.body import Body
+from pinbal.problem import BalanceProblem
+from pinbal.simulate import falls
+from solvers.boxddp import Guess, Solution, solve
+
+GRID_STEP = 2.5  # N s
+SCREEN_ITERATIONS = 15
+PULSE_SECONDS = 0.1
+MAX_ITERATIONS = 300
+MAX_HALVINGS = 3
+
+
+@dataclass(frozen=True)
+class Optimum:
+    problem: BalanceProblem
+    solution: Solution
+    seed: str  # which initial guess won at the last rung
+    solves: int  # DDP runs in all
+
+
+def lqr_guess(problem: BalanceProblem) -> Guess:
+    n_steps, n = problem.horizon, problem.body.nq
+    gains = np.broadcast_to(-problem.lqr.gain, (n_steps, n, 2 * n))
+    return Guess(us=np.zeros((n_steps, n)), xs=np.zeros((n_steps + 1, 2 * n)), K=gains)
+
+
+def pulse_guess(problem: BalanceProblem, joint: int, sign: float) -> Guess:
+    """Saturated torque on one joint for PULSE_SECONDS, then the LQR."""
+    base = lqr_guess(problem)
+    pulse = int(round(PULSE_SECONDS / problem.dt))
+    us, gains = base.us.copy(), base.K.copy()
+    us[:pulse, joint] = sign * problem.body.tau_limit[joint]
+    gains[:pulse] = 0.0
+    return Guess(us=us, xs=base.xs, K=gains)
+
+
+def policy_guess(solution: Solution) -> Guess:
+    """The closed-loop rollout of a neighbour's optimal feedback law."""
+    return Guess(us=solution.us, xs=solution.xs, K=solution.K)
+
+
+def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
+    guesses = {}
+    for joint, name in enumerate(problem.body.joint_names):
+        for sign, label in ((1.0, "+"), (-1.0, "-")):
+            guesses[f"pulse {name}{label}"] = pulse_guess(problem, joint, sign)
+    return guesses
+
+
+def _screen(problem: BalanceProblem, guesses: dict[str, Guess]) -> dict[str, Solution]:
+    return {name: solve(problem, guess, max_iterations=SCREEN_ITERATIONS) for name, guess in guesses.items()}
+
+
+def _rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, float]:
+    return falls(problem.body, solution.xs), solution.cost
+
+
+def best_of(
+    problem: BalanceProblem, previous: Solution | None, explore: bool
+) -> tuple[str, Solution, int]:
+    """Screen the continuation and the LQR guesses (and, if ``explore``, the pulses when both
+    fall), refine the cheapest to convergence. Returns the winning seed, its solution and the
+    number of solves."""
+    guesses = {"lqr": lqr_guess(problem)}
+    if previous is not None:
+        guesses["continuation"] = policy_guess(previous)
+    screened = _screen(problem, guesses)
+    if explore and all(falls(problem.body, s.xs) for s in screened.values()):
+        screened.update(_screen(problem, pulse_seeds(problem)))
+    name = min(screened, key=lambda key: _rank(problem, screened[key]))
+    best = screened[name]
+    hopeless = falls(problem.body, best.xs) and not explore  # the caller halves the step instead
+    if not best.converged and not hopeless:
+        best = solve(problem, policy_guess(best), max_iterations=MAX_ITERATIONS)
+    return name, best, len(screened) + 1
+
+
+def ladder(push: float, step: float = GRID_STEP) -> list[float]:
+    """Pushes step, 2 step, ... below |push| (with its sign), then push itself."""
+    rungs = [float(np.sign(push) * step * i) for i in range(1, int(abs(push) / step + 1e-9) + 1)]
+    if not rungs or abs(rungs[-1] - push) > 1e-9:
+        rungs.append(float(push))
+    return rungs
+
+
+def solve_push(
+    body: Body, push: float, progress: Callable[[str], None] | None = None, **problem_options
+) -> Optimum:
+    """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves.
+
+    When a rung falls after a balanced one, the step is halved (up to MAX_HALVINGS times) and
+    the rungs in between are solved first, so the continuation can follow a strategy whose
+    basin narrows."""
+    previous, previous_push, solves = None, 0.0, 0
+    pending = ladder(push)
+    halvings = 0
+    while pending:
+        rung = pending.pop(0)
+        problem = BalanceProblem(body, rung, **problem_options)
+        can_halve = previous is not None and not falls(body, previous.xs) and halvings < MAX_HALVINGS
+        seed, solution, count = best_of(problem, previous, explore=not can_halve)
+        solves += count
+        if progress is not None:
+            progress(f"{rung:+.3f} N s: cost {solution.cost:.4f} from {seed}")
+        if falls(body, solution.xs) and can_halve:
+            halvings += 1
+            pending.insert(0, rung)
+            pending.insert(0, 0.5 * (previous_push + rung))
+            continue
+        previous, previous_push = solution, rung
+    return Optimum(problem=problem, solution=previous, seed=seed, solves=solves)
