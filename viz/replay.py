@@ -16,8 +16,8 @@ import meshcat.geometry as mg
 import meshcat.transformations as tf
 import numpy as np
 import pinocchio as pin
-from pinocchio.visualize import MeshcatVisualizer
 from meshcat.animation import Animation
+from pinocchio.visualize import MeshcatVisualizer
 
 from pinbal.body import Body, load_body
 from pinbal.errors import InputError
@@ -160,9 +160,9 @@ def draw_push_arrow(node: meshcat.Visualizer, body: Body, q: np.ndarray, push: f
     pin.framesForwardKinematics(body.model, data, np.asarray(q, dtype=float))
     direction = math.copysign(1.0, push)
     tip = data.oMf[body.push_frame].translation - np.array([direction * LINK_MARGIN, 0.0, 0.0])
-    tail = float(tip[0] - direction * length)
     if push == 0:
         return Extent(float(tip[0]), float(tip[0]), float(tip[2]), float(tip[2]))
+    tail = float(tip[0] - direction * length)
     head = 0.12
     # meshcat cylinders run along their y axis: turn y onto the push direction (+x or -x)
     turn = tf.rotation_matrix(-direction * math.pi / 2, [0, 0, 1])

@@ -1,0 +1,197 @@
+"""The replay command, its strobe views and its loopback server, checked through the scene meshcat
+receives: a static page holds every meshcat command of its scene, which these tests decode.
+
+The helpers here (write_result, scene_commands, serving) are also used by test_viz_browser.py.
+"""
+from __future__ import annotations
+
+import base64
+import json
+import math
+import re
+import signal
+import socket
+import subprocess
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import psutil
+import pytest
+import umsgpack
+from click.testing import CliRunner
+
+from viz.command import replay
+from viz.replay import Extent, load_result
+from viz.strobe import ROW_GAP, row_offsets, strobe_indices, write_strobe_html
+
+DURATION, DT = 4.0, 0.01
+# joint angles at the deepest point of the lean: ankle, then hip (two-link) or knee, hip, shoulder
+LEAN = {"one_link": [-0.1], "two_link": [-0.1, -0.5], "four_link": [-0.1, 0.4, -0.6, 0.8]}
+
+
+def write_result(directory: Path, body: str = "two_link", push: float = 10.0, /, **replaced) -> Path:
+    """A result in the `pinbal solve --out DIR` format: the body leans forward and comes back in 4 s.
+
+    Keyword arguments replace (or, given None, remove) arrays of trajectory.npz.
+    """
+    t = np.arange(0.0, DURATION + DT / 2, DT)
+    q = np.outer(np.sin(np.pi * t / DURATION), LEAN[body])
+    n = q.shape[1]
+    arrays = dict(t=t, q=q, v=np.gradient(q, t, axis=0), tau=np.zeros((len(t) - 1, n)),
+                  K=np.zeros((len(t) - 1, n, 2 * n)), body=np.array(body), foot_scale=np.array(1.0),
+                  push=np.array(push))
+    arrays.update(replaced)
+    directory.mkdir(parents=True, exist_ok=True)
+    np.savez(directory / "trajectory.npz", **{key: value for key, value in arrays.items() if value is not None})
+    (directory / "summary.json").write_text(json.dumps({"body": body, "push": push, "foot_scale": 1.0}))
+    return directory
+
+
+def scene_commands(html_path: Path) -> list[dict]:
+    """The meshcat commands a static page replays when it opens, decoded."""
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html_path.read_text())
+    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in blobs]
+
+
+def commands_at(commands: list[dict], kind: str, pattern: str) -> dict[str, dict]:
+    """The commands of type ``kind`` whose path matches ``pattern``, by path."""
+    return {c["path"]: c for c in commands if c["type"] == kind and re.fullmatch(pattern, c["path"])}
+
+
+@contextmanager
+def serving(result: Path, *options: str):
+    """`replay RESULT --serve` in a child process: yields (process, url), then presses Ctrl-C."""
+    process = subprocess.Popen(
+        [sys.executable, "-c", "from viz.command import replay; replay()", str(result), "--serve", *options],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        url = re.search(r"http://\S+", line)
+        assert url, f"no URL in {line!r}; stderr: {process.stderr.read() if process.poll() is not None else ''}"
+        yield process, url.group(0)
+    finally:
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=20)
+
+
+def run_replay(*arguments: str):
+    return CliRunner().invoke(replay, [str(a) for a in arguments])
+
+
+def test_load_result_reads_a_directory_or_its_npz(tmp_path):
+    directory = write_result(tmp_path / "run", "four_link", -5.0)
+    for path in (directory, directory / "trajectory.npz"):
+        result = load_result(path)
+        assert result.body.name == "four_link"
+        assert result.q.shape == (401, 4) and result.t[-1] == pytest.approx(DURATION)
+        assert result.push == -5.0
+
+
+def _not_a_zip(path: Path) -> Path:
+    path.write_text("t,q\n0,0\n")
+    return path
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda tmp: tmp / "nowhere", "does not exist"),
+    (lambda tmp: tmp, "has no trajectory.npz"),
+    (lambda tmp: _not_a_zip(tmp / "trajectory.npz"), "not an .npz file"),
+    (lambda tmp: write_result(tmp / "r", q=None), "lacks q"),
+    (lambda tmp: write_result(tmp / "r", q=np.zeros((401, 3))), "q has shape (401, 3), expected (401, 2)"),
+    (lambda tmp: write_result(tmp / "r", body=np.array("five_link")), "unknown body 'five_link'"),
+    (lambda tmp: write_result(tmp / "r", t=np.zeros(401)), "t must increase"),
+    (lambda tmp: write_result(tmp / "r", foot_scale=np.array([1.0, 0.5])), "malformed result"),
+])
+def test_a_bad_result_exits_2_with_one_line_naming_the_problem(tmp_path, make, message):
+    path = make(tmp_path)
+    outcome = run_replay(path, "--html", tmp_path / "page.html")
+    assert outcome.exit_code == 2
+    assert message in outcome.stderr and outcome.stderr.count("\n") == 1, outcome.stderr
+    assert "Traceback" not in outcome.output and not (tmp_path / "page.html").exists()
+
+
+def test_a_busy_port_exits_2_naming_the_port(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        outcome = run_replay(write_result(tmp_path / "r"), "--serve", "--port", port)
+    assert outcome.exit_code == 2
+    assert f"port {port} on 127.0.0.1 is busy" in outcome.stderr and outcome.stderr.count("\n") == 1
+
+
+def test_the_page_animates_every_link_at_the_requested_speed(tmp_path):
+    page = tmp_path / "page.html"
+    assert run_replay(write_result(tmp_path / "r"), "--html", page, "--speed", 0.5, "--strobe", 0).exit_code == 0
+    commands = scene_commands(page)
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    assert animation["options"]["repetitions"] == math.inf
+    clips = {a["path"]: {track["name"]: track["keys"] for track in a["clip"]["tracks"]} for a in animation["animations"]}
+    assert set(clips) == {"/meshcat/replay/visuals/leg_0", "/meshcat/replay/visuals/torso_0", "/meshcat/replay/push"}
+    torso = clips["/meshcat/replay/visuals/torso_0"][".quaternion"]
+    # 4 s at half speed, then the last pose held 1 s
+    assert torso[-1]["time"] == pytest.approx(2 * DURATION + 1.0)
+    # t = 2 s, 4 s of playback: the torso is pitched by ankle + hip = -0.6 rad about -y, +0.6 about +y
+    middle = min(torso, key=lambda key: abs(key["time"] - 4.0))
+    assert middle["value"] == pytest.approx([0.0, math.sin(0.3), 0.0, math.cos(0.3)], abs=1e-6)
+    arrow = clips["/meshcat/replay/push"][".visible"]
+    assert [(k["time"], k["value"]) for k in arrow] == [(0.0, True), (1.0, False), (9.0, False)]
+    assert not commands_at(commands, "set_object", "/meshcat/strobe/.*")
+
+
+@pytest.mark.parametrize("push", [10.0, -10.0])
+def test_the_push_arrow_touches_the_push_site_pointing_the_way_of_the_push(tmp_path, push):
+    page = tmp_path / "page.html"
+    assert run_replay(write_result(tmp_path / "r", "two_link", push), "--html", page, "--strobe", 0).exit_code == 0
+    placed = commands_at(scene_commands(page), "set_transform", "/meshcat/replay/push/(head|shaft)")
+    head, shaft = (np.array(placed[f"/meshcat/replay/push/{part}"]["matrix"]).reshape(4, 4).T for part in ("head", "shaft"))
+    assert np.sign(head[0, 3] - shaft[0, 3]) == np.sign(push)
+    assert head[2, 3] == pytest.approx(1.5)  # mid-torso of the upright two-link body
+    assert abs(head[0, 3]) < 0.2  # the head ends at the torso, not far off
+    assert head[:3, 1] == pytest.approx([np.sign(push), 0.0, 0.0])  # the cone's axis (its y) along the push
+
+
+def test_strobe_page_holds_fading_copies_every_dt_overlaid_and_side_by_side(tmp_path):
+    page = write_strobe_html(write_result(tmp_path / "r", "four_link"), tmp_path / "strobe.html", strobe_dt=0.5)
+    commands = scene_commands(page)
+    assert not [c for c in commands if c["type"] == "set_animation"]
+    for view in ("overlay", "row"):
+        torsos = commands_at(commands, "set_object", f"/meshcat/strobe/{view}/\\d+/body/visuals/torso_0")
+        assert len(torsos) == 9  # t = 0, 0.5, ..., 4 s
+        opacity = [torsos[path]["object"]["materials"][0].get("opacity", 1.0) for path in sorted(torsos)]
+        assert opacity[0] == pytest.approx(0.2) and opacity[-1] == 1.0 and np.all(np.diff(opacity) > 0)
+    placed = commands_at(commands, "set_transform", "/meshcat/strobe/row/\\d+")
+    x = np.array([placed[path]["matrix"][12] for path in sorted(placed)])
+    assert np.all(np.diff(x) > 0.2) and np.allclose(np.diff(x), np.diff(x)[0])
+
+
+def test_strobe_samples_every_dt_from_the_start():
+    t = np.arange(0.0, DURATION + DT / 2, DT)
+    assert strobe_indices(t, 0.25).tolist() == list(range(0, 401, 25))
+    assert strobe_indices(t, 10.0).tolist() == [0]
+
+
+def test_row_offsets_keep_neighbours_apart():
+    extents = [Extent(-0.1, 0.1, 0, 2), Extent(-0.1, 0.9, 0, 2), Extent(-0.6, 0.1, 0, 2), Extent(-0.1, 0.1, 0, 2)]
+    offsets = row_offsets(extents)
+    placed = [extent.shifted(dx) for extent, dx in zip(extents, offsets)]
+    gaps = [right.xmin - left.xmax for left, right in zip(placed, placed[1:])]
+    assert min(gaps) == pytest.approx(ROW_GAP)
+
+
+def test_the_server_listens_on_127_0_0_1_only_and_stops_on_ctrl_c(tmp_path):
+    with serving(write_result(tmp_path / "r")) as (process, url):
+        port = int(re.search(r":(\d+)/", url).group(1))
+        tree = [psutil.Process(process.pid), *psutil.Process(process.pid).children(recursive=True)]
+        listening = [c.laddr for p in tree for c in p.net_connections("inet") if c.status == psutil.CONN_LISTEN]
+        assert port in [address.port for address in listening]
+        assert {address.ip for address in listening} == {"127.0.0.1"}
+        others = [a.address for addresses in psutil.net_if_addrs().values() for a in addresses
+                  if a.family == socket.AF_INET and not a.address.startswith("127.")]
+        for address in others:
+            with pytest.raises(ConnectionRefusedError):
+                socket.create_connection((address, port), timeout=2).close()
+    assert process.returncode == 0
+    assert not any(p.is_running() for p in tree[1:])
