@@ -13,6 +13,7 @@ import numpy as np
 import proxsuite
 
 PRECISION = 1e-10
+ACTIVE_MULTIPLIER = 1e-9  # |z| above this marks an active bound
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,26 @@ def solve_box_qp(
         qp.solve()
     if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
         raise ArithmeticError(f"box QP not solved: {qp.results.info.status}")
-    k = np.clip(qp.results.x, lower, upper)
+    k, z = np.clip(qp.results.x, lower, upper), np.array(qp.results.z)
     scale = 1.0 + np.abs(lower) + np.abs(upper)
-    clamped = (k <= lower + 1e-8 * scale) | (k >= upper - 1e-8 * scale)
-    return BoxQPSolution(k=k, z=np.array(qp.results.z), clamped=clamped)
+    at_upper = (z > ACTIVE_MULTIPLIER) | (k >= upper - 1e-8 * scale)
+    at_lower = (z < -ACTIVE_MULTIPLIER) | (k <= lower + 1e-8 * scale)
+    k = np.where(at_upper, upper, np.where(at_lower, lower, k))  # exactly on the active bounds
+    clamped = at_upper | at_lower
+    k, z = _polish(hessian, gradient, k, z, clamped, lower, upper)
+    return BoxQPSolution(k=k, z=z, clamped=clamped)
+
+
+def _polish(hessian, gradient, k, z, clamped, lower, upper):
+    """Solve the equality-constrained QP of proxsuite's active set exactly:
+    k_free = -H_ff^-1 (g_f + H_fc k_c), z = -(H k + g) on the clamped rows. Kept only if the free
+    rows stay inside the box and the multipliers keep their signs."""
+    free = ~clamped
+    polished = k.copy()
+    if free.any():
+        rhs = gradient[free] + hessian[np.ix_(free, clamped)] @ k[clamped]
+        polished[free] = -np.linalg.solve(hessian[np.ix_(free, free)], rhs)
+    multipliers = np.where(clamped, -(hessian @ polished + gradient), 0.0)
+    signs_ok = np.all(multipliers[clamped & (k >= upper)] >= 0) and np.all(multipliers[clamped & (k <= lower)] <= 0)
+    inside = np.all(polished[free] >= lower[free]) and np.all(polished[free] <= upper[free])
+    return (polished, multipliers) if inside and signs_ok else (k, z)

@@ -1,0 +1,142 @@
+"""pinbal's balance problem rebuilt in Crocoddyl: the reference for tests and the benchmark.
+
+Same model (Pinocchio ABA, DifferentialActionModelFreeFwdDynamics, ActuationModelFull), same
+integrator (IntegratedActionModelEuler: dx = (dt v + dt^2 a, dt a), q+ = q + dt v + dt^2 a, which
+is pinbal's semi-implicit q+ = q + dt (v + dt a) up to rounding), same cost, same torque box.
+
+Cost, term by term. Crocoddyl's running cost is dt * weight * activation(residual), with the
+quadratic activations 0.5 r'Wr; pinbal's L has no 1/2 and already contains dt, so:
+
+- state    dt (wq |q|^2 + wv |v|^2): ResidualModelState, ActivationModelWeightedQuad(2 [wq.., wv..])
+- torque   dt wt |u|^2:              ResidualModelControl, ActivationModelWeightedQuad(2 wt)
+- limits   dt wl |violation|^2:      ResidualModelState, ActivationModelQuadraticBarrier (bounds
+                                     at the URDF joint limits on q, infinite on v), weight 2 wl
+- terminal x'Px (P full, the DARE value): the terminal Euler model does not scale by dt;
+  P = C'C (Cholesky), a residual r = C x with ActivationModelQuad (0.5 |r|^2) and weight 2.
+
+Why a residual and not a full-matrix activation: in Crocoddyl 3 ActivationDataAbstract.Arr is a
+*diagonal* matrix, so a Python activation with a full Hessian W would silently keep diag(W) only.
+The residual is a small Python-derived ResidualModelAbstract, called at the terminal knot only.
+
+Crocoddyl is a test and benchmark reference, never a runtime dependency of pinbal.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import crocoddyl
+import numpy as np
+
+from pinbal.problem import BalanceProblem
+
+
+class LinearResidual(crocoddyl.ResidualModelAbstract):
+    """r = C x for a state whose difference is plain subtraction (revolute joints, no wrap)."""
+
+    def __init__(self, state: crocoddyl.StateMultibody, C: np.ndarray, nu: int):
+        crocoddyl.ResidualModelAbstract.__init__(self, state, C.shape[0], nu, True, True, False)
+        self.C = np.array(C, dtype=float)
+
+    def calc(self, data, x, u=None):
+        data.r[:] = self.C @ x
+
+    def calcDiff(self, data, x, u=None):
+        data.Rx[:, :] = self.C
+
+
+def _costs(problem: BalanceProblem, state, nu: int) -> crocoddyl.CostModelSum:
+    c = problem.criterion
+    n = problem.body.nq
+    costs = crocoddyl.CostModelSum(state, nu)
+    xref = np.zeros(2 * n)
+    state_weights = 2.0 * np.concatenate((np.full(n, c.angle_weight), np.full(n, c.velocity_weight)))
+    costs.addCost(
+        "state",
+        crocoddyl.CostModelResidual(
+            state, crocoddyl.ActivationModelWeightedQuad(state_weights), crocoddyl.ResidualModelState(state, xref, nu)
+        ),
+        1.0,
+    )
+    costs.addCost(
+        "torque",
+        crocoddyl.CostModelResidual(
+            state,
+            crocoddyl.ActivationModelWeightedQuad(np.full(n, 2.0 * c.torque_weight)),
+            crocoddyl.ResidualModelControl(state, nu),
+        ),
+        1.0,
+    )
+    bounds = crocoddyl.ActivationBounds(
+        np.concatenate((c.q_lower, np.full(n, -np.inf))), np.concatenate((c.q_upper, np.full(n, np.inf))), 1.0
+    )
+    costs.addCost(
+        "joint_limits",
+        crocoddyl.CostModelResidual(
+            state, crocoddyl.ActivationModelQuadraticBarrier(bounds), crocoddyl.ResidualModelState(state, xref, nu)
+        ),
+        2.0 * c.limit_weight,
+    )
+    return costs
+
+
+def _terminal_costs(problem: BalanceProblem, state, nu: int) -> crocoddyl.CostModelSum:
+    costs = crocoddyl.CostModelSum(state, nu)
+    C = np.linalg.cholesky(problem.lqr.P).T  # P = C'C
+    residual = LinearResidual(state, C, nu)
+    costs.addCost("value", crocoddyl.CostModelResidual(state, crocoddyl.ActivationModelQuad(C.shape[0]), residual), 2.0)
+    return costs
+
+
+@dataclass
+class CrocoddylProblem:
+    shooting: crocoddyl.ShootingProblem
+    running: crocoddyl.IntegratedActionModelEuler
+    terminal: crocoddyl.IntegratedActionModelEuler
+    # keep the Python-derived residual alive as long as the problem
+    _keep: object = None
+
+
+def build(problem: BalanceProblem) -> CrocoddylProblem:
+    """The Crocoddyl shooting problem equal to ``problem`` (same x0, horizon, dt, cost, torque box)."""
+    body = problem.body
+    if np.any(body.model.nq != body.model.nv):
+        raise ValueError("only bodies with nq == nv")
+    state = crocoddyl.StateMultibody(body.model)
+    actuation = crocoddyl.ActuationModelFull(state)
+    nu = actuation.nu
+    running_dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, actuation, _costs(problem, state, nu))
+    terminal_costs = _terminal_costs(problem, state, nu)
+    terminal_dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, actuation, terminal_costs)
+    running = crocoddyl.IntegratedActionModelEuler(running_dam, problem.dt)
+    running.u_lb = np.array(problem.u_lower, dtype=float)
+    running.u_ub = np.array(problem.u_upper, dtype=float)
+    terminal = crocoddyl.IntegratedActionModelEuler(terminal_dam, 0.0)
+    shooting = crocoddyl.ShootingProblem(np.array(problem.x0, dtype=float), [running] * problem.horizon, terminal)
+    return CrocoddylProblem(shooting=shooting, running=running, terminal=terminal, _keep=terminal_costs)
+
+
+@dataclass
+class CrocoddylResult:
+    xs: np.ndarray
+    us: np.ndarray
+    cost: float  # Crocoddyl's own total cost of (xs, us)
+    iterations: int
+    converged: bool
+    stop: float
+
+
+def solve(
+    reference: CrocoddylProblem,
+    xs: np.ndarray,
+    us: np.ndarray,
+    max_iterations: int = 300,
+    th_stop: float = 1e-9,
+) -> CrocoddylResult:
+    """SolverBoxFDDP from the feasible guess (xs, us) (a rollout of us from x0)."""
+    solver = crocoddyl.SolverBoxFDDP(reference.shooting)
+    solver.th_stop = th_stop
+    converged = solver.solve(list(np.asarray(xs, float)), list(np.asarray(us, float)), max_iterations, True)
+    return CrocoddylResult(
+        xs=np.array(solver.xs), us=np.array(solver.us), cost=float(solver.cost),
+        iterations=int(solver.iter), converged=bool(converged), stop=float(solver.stop),
+    )
