@@ -6,6 +6,7 @@ DESIGN.md: software WebGL (SwiftShader), a fresh profile, virtual time, no netwo
 """
 from __future__ import annotations
 
+import re
 import subprocess
 from pathlib import Path
 
@@ -60,7 +61,8 @@ def assert_drawn(png: Path, parts: tuple[str, ...]) -> None:
 
 def test_static_page_draws_the_body_offline(tmp_path):
     page = tmp_path / "four_link.html"
-    assert run_replay(write_result(tmp_path / "r", "four_link"), "--html", page).exit_code == 0
+    assert run_replay(write_result(tmp_path / "r", "four_link"), "--html", page, "--strobe", 0.5).exit_code == 0
+    assert not re.findall(r"""(?:src|href)\s*=\s*["']?(?:https?:)?//""", page.read_text())  # nothing to fetch
     png = screenshot(page.as_uri(), tmp_path / "static.png", tmp_path / "profile")
     assert_drawn(png, ("leg", "torso", "arm", "arrow"))
 
