@@ -14,6 +14,7 @@ from viz.replay import Result, load_result, prepare_scene, show_replay, side_vie
 from viz.server import meshcat_server, write_static_html
 from viz.strobe import show_strobe
 
+
 def show(viewer: meshcat.Visualizer, result: Result, speed: float, strobe_dt: float) -> None:
     """The whole scene: the replay on the left, the strobe views (unless strobe_dt is 0) beside and below."""
     prepare_scene(viewer)
