@@ -48,7 +48,11 @@ class Body:
 def urdf_path_of(body: str | Path) -> Path:
     """The URDF file of a built-in body name, or ``body`` itself as a path."""
     if str(body) in BUILT_IN_BODIES:
-        with resources.as_file(resources.files("pinbal.urdf") / f"{body}.urdf") as path:
+        try:
+            folder = resources.files("pinbal.urdf")  # installed: urdf/ is the package pinbal.urdf
+        except ModuleNotFoundError:  # imported from a source checkout
+            folder = Path(__file__).resolve().parent.parent / "urdf"
+        with resources.as_file(folder / f"{body}.urdf") as path:
             return Path(path)
     path = Path(body)
     if path.suffix.lower() != ".urdf" and not path.exists():

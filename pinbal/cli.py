@@ -11,6 +11,7 @@ from pinbal.body import BUILT_IN_BODIES, load_body
 from pinbal.errors import InputError
 from pinbal.problem import DEFAULT_HORIZON
 from pinbal.run import run_push, save_run, write_json
+from viz.command import replay
 
 
 def _common_options(command):
@@ -91,6 +92,9 @@ def solve(**options):
 def lqr(**options):
     """The LQR baseline: same criterion linearised at upright, torques clipped to the limits."""
     _run("lqr", **options)
+
+
+main.add_command(replay)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import numpy as np
 
 ANGLE_WEIGHT = 1.0
 TORQUE_WEIGHT = 0.002
-LIMIT_WEIGHT = 1000.0
+LIMIT_WEIGHT = 1.0e5
 
 
 def default_velocity_weight(body_name: str) -> float:

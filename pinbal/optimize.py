@@ -28,6 +28,7 @@ SCREEN_ITERATIONS = 15
 PULSE_SECONDS = 0.1
 MAX_ITERATIONS = 300
 MAX_HALVINGS = 3
+FALLING_ITERATIONS = 30  # iterating longer has not turned a falling candidate into a balance
 
 
 @dataclass(frozen=True)
@@ -89,8 +90,11 @@ def best_of(
         screened.update(_screen(problem, pulse_seeds(problem)))
     name = min(screened, key=lambda key: _rank(problem, screened[key]))
     best = screened[name]
-    hopeless = falls(problem.body, best.xs) and not explore  # the caller halves the step instead
-    if not best.converged and not hopeless:
+    if falls(problem.body, best.xs):
+        # the caller halves the step instead; a last resort gets a few more iterations only
+        if explore and not best.converged:
+            best = solve(problem, policy_guess(best), max_iterations=FALLING_ITERATIONS)
+    elif not best.converged:
         best = solve(problem, policy_guess(best), max_iterations=MAX_ITERATIONS)
     return name, best, len(screened) + 1
 
