@@ -1,7 +1,6 @@
 """The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline."""
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -72,7 +71,7 @@ def _human_summary(s: dict) -> str:
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-def main():
+def cli():
     """pinbal: optimal-control balance of jointed bodies (Atkeson & Stephens 2007).
 
     A body standing on a foot is pushed at mid-torso; one quadratic criterion, optimized by
@@ -80,21 +79,34 @@ def main():
     """
 
 
-@main.command()
+@cli.command()
 @_common_options
 def solve(**options):
     """Optimal balance after a push, by box-DDP (escaping local minima by continuation)."""
     _run("ddp", **options)
 
 
-@main.command()
+@cli.command()
 @_common_options
 def lqr(**options):
     """The LQR baseline: same criterion linearised at upright, torques clipped to the limits."""
     _run("lqr", **options)
 
 
-main.add_command(replay)
+cli.add_command(replay)
+
+
+def main() -> None:
+    """Entry point: usage errors (a non-numeric push, an unknown option) as one line, status 2."""
+    try:
+        status = cli.main(standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("pinbal: interrupted", err=True)
+        sys.exit(130)
+    except click.ClickException as error:
+        click.echo(f"pinbal: error: {error.format_message()}", err=True)
+        sys.exit(2)
+    sys.exit(status if isinstance(status, int) else 0)
 
 
 if __name__ == "__main__":

@@ -16,10 +16,14 @@ from pinbal.errors import InputError
 MAX_PUSH = 200.0  # N s; ten times the largest push of the paper
 
 
-def push_velocity(body: Body, push: float, q: np.ndarray | None = None) -> np.ndarray:
-    """Joint velocity change dv caused by a horizontal impulse ``push`` (N s) at the push site."""
+def check_push(push: float) -> None:
     if not np.isfinite(push) or abs(push) > MAX_PUSH:
         raise InputError(f"push {push} N s is not a finite number within +-{MAX_PUSH:g} N s")
+
+
+def push_velocity(body: Body, push: float, q: np.ndarray | None = None) -> np.ndarray:
+    """Joint velocity change dv caused by a horizontal impulse ``push`` (N s) at the push site."""
+    check_push(push)
     model, data = body.model, body.model.createData()
     q = np.zeros(body.nq) if q is None else q
     jacobian = pin.computeFrameJacobian(model, data, q, body.push_frame, pin.LOCAL_WORLD_ALIGNED)

@@ -17,6 +17,7 @@ import numpy as np
 
 from pinbal.body import Body
 from pinbal.optimize import solve_push
+from pinbal.perturbation import check_push
 from pinbal.problem import BalanceProblem
 from pinbal.simulate import Simulation, feedback_controller, linear_controller, simulate
 from pinbal.strategy import strategy_of
@@ -39,6 +40,7 @@ def run_push(
 ) -> Run:
     """Solve (ddp) or not (lqr), then simulate the controller on the nonlinear model."""
     started = time.perf_counter()
+    check_push(push)
     if controller == "ddp":
         optimum = solve_push(body, push, progress=progress, **problem_options)
         problem, solution = optimum.problem, optimum.solution

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from lxml import etree
 
 from pinbal.errors import InputError
 
@@ -49,6 +50,10 @@ def foot_length_of(path: Path) -> float:
 def _parse(path: Path) -> yourdfpy.URDF:
     if not path.is_file():
         raise InputError(f"{path}: no such URDF file")
+    try:
+        etree.parse(str(path))
+    except (etree.XMLSyntaxError, OSError) as error:
+        raise InputError(f"{path}: malformed XML ({error})") from error
     try:
         return yourdfpy.URDF.load(
             str(path), build_scene_graph=False, load_meshes=False,

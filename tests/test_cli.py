@@ -1,0 +1,86 @@
+"""The pinbal command line: JSON fields, saved trajectories, and bad input as one line, status 2."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from chain_urdf import chain_urdf
+
+FIELDS = {"body", "push", "foot_scale", "controller", "cost", "falls", "ankle_saturated", "strategy",
+          "joints", "q_min", "q_max", "tau_peak", "tau0", "iterations", "seconds"}
+
+
+def pinbal(*args):
+    return subprocess.run([sys.executable, "-m", "pinbal.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_solve_writes_json_and_trajectory(tmp_path):
+    result = pinbal("solve", "--body", "two_link", "--push", "10", "--json", str(tmp_path / "s.json"),
+                    "--out", str(tmp_path / "out"), "--quiet")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert FIELDS <= summary.keys()
+    assert summary["controller"] == "ddp" and summary["joints"] == ["ankle", "hip"]
+    assert summary["falls"] is False and summary["ankle_saturated"] is True
+    data = np.load(tmp_path / "out" / "trajectory.npz")
+    n_steps = data["tau"].shape[0]
+    assert data["q"].shape == (n_steps + 1, 2) and data["K"].shape == (n_steps, 2, 4)
+    assert data["t"][-1] == pytest.approx(4.0)
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["cost"] == summary["cost"]
+
+
+def test_lqr_half_foot_halves_the_ankle_limit(tmp_path):
+    result = pinbal("lqr", "--body", "one_link", "--push", "10", "--foot-scale", "0.5",
+                    "--json", str(tmp_path / "s.json"))
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["controller"] == "lqr" and summary["iterations"] == 0
+    assert summary["tau_peak"][0] == pytest.approx(35.0)
+
+
+def test_a_user_urdf_runs(tmp_path):
+    urdf = tmp_path / "chain.urdf"
+    urdf.write_text(chain_urdf([0.8, 0.8, 0.6], [30, 25, 15], 1, 0.4, [(-0.5, 0.8)] * 3, [80, 400, 300]))
+    result = pinbal("lqr", "--body", str(urdf), "--push", "5", "--json", str(tmp_path / "s.json"))
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "s.json").read_text())["joints"] == ["j0", "j1", "j2"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--body", "nobody"], "unknown body 'nobody'"),
+    (["--push", "abc"], "'abc' is not a valid float"),
+    (["--push", "nan"], "not a finite number"),
+    (["--push", "1e6"], "not a finite number within"),
+    (["--foot-scale", "0"], "foot scale 0.0 is outside"),
+    (["--horizon", "0"], "horizon 0.0 s is too short"),
+])
+def test_bad_input_is_one_line_and_status_2(args, message):
+    result = pinbal("solve", *args)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda s: s[:-20], "malformed XML"),
+    (lambda s: s.replace('name="foot"', 'name="sole"'), "no link named 'foot'"),
+    (lambda s: s.replace('<link name="push"/>', '<link name="hand"/>').replace('child link="push"', 'child link="hand"'),
+     "no link named 'push'"),
+    (lambda s: s.replace('<axis xyz="0 -1 0"/>', '<axis xyz="1 0 0"/>', 1), "turns about [1.0, 0.0, 0.0]"),
+    (lambda s: s.replace('type="revolute"', 'type="prismatic"', 1), "is prismatic"),
+    (lambda s: s.replace('mass value="35"', 'mass value="0"', 1), "mass 0.0"),
+    (lambda s: s.replace('lower="-1.5" upper="0.1"', 'lower="0.5" upper="0.1"'), "lower limit 0.5 above upper 0.1"),
+    (lambda s: s.replace('<collision>', '<collision_removed>').replace('</collision>', '</collision_removed>'),
+     "no box collision"),
+])
+def test_non_conforming_urdf_is_named(tmp_path, mutate, message):
+    from pinbal.body import urdf_path_of
+
+    urdf = tmp_path / "body.urdf"
+    urdf.write_text(mutate(urdf_path_of("two_link").read_text()))
+    result = pinbal("lqr", "--body", str(urdf))
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr and str(urdf) in result.stderr
+    assert "Traceback" not in result.stderr
