@@ -120,17 +120,21 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, mu: float, k_war
     dv1 = dv2 = 0.0
     eye = mu * np.eye(nu)
     rhs = np.empty((nu, nx + 1))
+    # F = [fx fu] and l = [lx lu], lxx/luu/lux as one block Hessian: Q = l + F'Vx, Q2 = L2 + F'Vxx F
+    jacobians = np.concatenate((d.fx, d.fu), axis=2)
+    gradients = np.concatenate((d.lx, d.lu), axis=1)
+    hessians = np.zeros((n_steps, nx + nu, nx + nu))
+    hessians[:, :nx, :nx] = d.lxx
+    hessians[:, nx:, nx:] = d.luu
+    if d.lux is not None:
+        hessians[:, nx:, :nx] = d.lux
+        hessians[:, :nx, nx:] = np.swapaxes(d.lux, 1, 2)
     for i in range(n_steps - 1, -1, -1):
-        fx, fu, vx, vxx = d.fx[i], d.fu[i], Vx[i + 1], Vxx[i + 1]
-        vxx_fx = vxx @ fx
-        vxx_fu = vxx @ fu
-        qx = d.lx[i] + fx.T @ vx
-        qu = d.lu[i] + fu.T @ vx
-        qxx = d.lxx[i] + fx.T @ vxx_fx
-        quu = d.luu[i] + fu.T @ vxx_fu
-        qux = fu.T @ vxx_fx
-        if d.lux is not None:
-            qux = qux + d.lux[i]
+        jac = jacobians[i]
+        q1 = gradients[i] + jac.T @ Vx[i + 1]
+        q2 = hessians[i] + jac.T @ (Vxx[i + 1] @ jac)
+        qx, qu = q1[:nx], q1[nx:]
+        qxx, quu, qux = q2[:nx, :nx], q2[nx:, nx:], q2[nx:, :nx]
         quu_reg = quu + eye
         factor, info = dpotrf(quu_reg, lower=1, clean=0, overwrite_a=0)
         if info != 0:
