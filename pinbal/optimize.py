@@ -14,7 +14,7 @@ screens several initial guesses for SCREEN_ITERATIONS iterations and refines the
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -107,16 +107,18 @@ def ladder(push: float, step: float = GRID_STEP) -> list[float]:
     return rungs
 
 
-def solve_push(
-    body: Body, push: float, progress: Callable[[str], None] | None = None, **problem_options
-) -> Optimum:
-    """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves.
+def ladder_solutions(
+    body: Body, rungs: list[float], progress: Callable[[str], None] | None = None, **problem_options
+) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
+    """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
+    accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
+    including those of a discarded falling attempt before a halving.
 
     When a rung falls after a balanced one, the step is halved (up to MAX_HALVINGS times) and
-    the rungs in between are solved first, so the continuation can follow a strategy whose
-    basin narrows."""
+    the rungs in between are solved (and yielded) first, so the continuation can follow a
+    strategy whose basin narrows."""
     previous, previous_push, solves = None, 0.0, 0
-    pending = ladder(push)
+    pending = list(rungs)
     halvings = 0
     while pending:
         rung = pending.pop(0)
@@ -132,4 +134,16 @@ def solve_push(
             pending.insert(0, 0.5 * (previous_push + rung))
             continue
         previous, previous_push = solution, rung
-    return Optimum(problem=problem, solution=previous, seed=seed, solves=solves)
+        yield rung, problem, solution, seed, solves
+        solves = 0
+
+
+def solve_push(
+    body: Body, push: float, progress: Callable[[str], None] | None = None, **problem_options
+) -> Optimum:
+    """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
+    (``ladder_solutions`` over ``ladder(push)``; the last rung is ``push``)."""
+    total = 0
+    for _rung, problem, solution, seed, solves in ladder_solutions(body, ladder(push), progress, **problem_options):
+        total += solves
+    return Optimum(problem=problem, solution=solution, seed=seed, solves=total)
