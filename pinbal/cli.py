@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+import traceback
 from pathlib import Path
 
 import click
@@ -31,13 +32,15 @@ def _common_options(command):
         click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
                      help="Save trajectory.npz (t, q, v, tau, K) and summary.json in this folder."),
         click.option("--quiet", is_flag=True, help="No progress lines."),
+        click.option("--debug", is_flag=True, help="On bad input, also print the Python traceback."),
     ]
     for option in reversed(options):
         command = option(command)
     return command
 
 
-def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet):
+def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
+         debug=False):
     try:
         if horizon <= 0.1:
             raise InputError(f"horizon {horizon} s is too short: use more than 0.1 s")
@@ -46,10 +49,15 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         run = run_push(body, push, controller, progress=progress, horizon=horizon,
                        velocity_weight=velocity_weight)
     except InputError as error:
+        if debug:
+            traceback.print_exc()
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
     summary = run.summary
     click.echo(_human_summary(summary))
+    if summary.get("converged") is False:
+        click.echo(f"pinbal: warning: the final DDP solve did not converge ({summary.get('solver_reason')}); "
+                   "the result is the last accepted iterate", err=True)
     if json_path is not None:
         write_json(json_path, summary)
     if out_dir is not None:

@@ -23,6 +23,12 @@ def foot_length_of(path: Path) -> float:
     where = f"{path}:"
     if "foot" not in links:
         raise InputError(f"{where} no link named 'foot' (the root link must be the foot)")
+    for joint in joints.values():
+        if joint.type in ("floating", "planar") and joint.child == "foot":
+            raise InputError(
+                f"{where} joint '{joint.name}' gives the foot a {joint.type} base; pinbal bodies stand on a "
+                f"fixed foot: remove joint '{joint.name}' (and its parent link) so that 'foot' is the root"
+            )
     parents_of = {}
     for joint in joints.values():
         if joint.child in parents_of:
@@ -36,6 +42,11 @@ def foot_length_of(path: Path) -> float:
     roots = [name for name in links if name not in parents_of]
     if roots != ["foot"]:
         raise InputError(f"{where} the root links are {roots}: exactly one, 'foot', is allowed")
+    unreachable = sorted(set(links) - _reachable_from("foot", joints.values()))
+    if unreachable:
+        raise InputError(
+            f"{where} links {unreachable} are not connected to 'foot' by a tree of joints (a closed loop?)"
+        )
     if "push" not in links:
         raise InputError(f"{where} no link named 'push' (the push site, on a fixed joint)")
     if parents_of["push"].type != "fixed":
@@ -48,12 +59,21 @@ def foot_length_of(path: Path) -> float:
 
 
 def _parse(path: Path) -> yourdfpy.URDF:
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, not a URDF file")
     if not path.is_file():
         raise InputError(f"{path}: no such URDF file")
     try:
-        etree.parse(str(path))
+        with open(path, "rb") as stream:
+            stream.read(1)
+    except OSError as error:
+        raise InputError(f"{path}: cannot read the URDF file ({error.strerror}); check its permissions") from error
+    try:
+        document = etree.parse(str(path))
     except (etree.XMLSyntaxError, OSError) as error:
         raise InputError(f"{path}: malformed XML ({error})") from error
+    if document.getroot().tag != "robot":
+        raise InputError(f"{path}: the root element is <{document.getroot().tag}>, not <robot>: not a URDF")
     try:
         return yourdfpy.URDF.load(
             str(path), build_scene_graph=False, load_meshes=False,
@@ -77,9 +97,21 @@ def _check_joint(where: str, joint) -> None:
             f"{where} joint '{joint.name}' turns about {axis.tolist()}; use axis '0 -1 0' (sagittal plane)"
         )
     limit = joint.limit
-    if limit is None or limit.effort is None or limit.effort <= 0:
-        raise InputError(f"{where} joint '{joint.name}' has no positive effort limit (its torque bound)")
-    if limit.lower is None or limit.upper is None or limit.lower > limit.upper:
+    if limit is None:
+        raise InputError(
+            f"{where} joint '{joint.name}' has no <limit> element: add lower, upper and effort (its torque bound)"
+        )
+    if limit.effort is None or not np.isfinite(limit.effort) or limit.effort <= 0:
+        raise InputError(
+            f"{where} joint '{joint.name}' has no positive effort limit (its torque bound): "
+            f"set <limit effort=...> (got {limit.effort})"
+        )
+    if limit.lower is None or limit.upper is None or not np.isfinite([limit.lower, limit.upper]).all():
+        raise InputError(
+            f"{where} joint '{joint.name}' needs finite lower and upper limits (got lower {limit.lower}, "
+            f"upper {limit.upper})"
+        )
+    if limit.lower > limit.upper:
         raise InputError(
             f"{where} joint '{joint.name}' has lower limit {limit.lower} above upper {limit.upper}"
         )
@@ -89,10 +121,27 @@ def _check_inertia(where: str, link) -> None:
     inertial = link.inertial
     if inertial is None:
         return
-    if inertial.mass is None or inertial.mass <= 0:
+    if inertial.mass is None or not np.isfinite(inertial.mass) or inertial.mass <= 0:
         raise InputError(f"{where} link '{link.name}' has mass {inertial.mass}; it must be positive")
-    if np.any(np.linalg.eigvalsh(np.asarray(inertial.inertia, dtype=float)) <= 0):
-        raise InputError(f"{where} link '{link.name}' has an inertia that is not positive definite")
+    inertia = np.asarray(inertial.inertia, dtype=float)
+    if not np.all(np.isfinite(inertia)) or np.any(np.linalg.eigvalsh(inertia) <= 0):
+        raise InputError(
+            f"{where} link '{link.name}' has an inertia that is not positive definite "
+            f"(ixx, iyy, izz must be positive, finite and satisfy the triangle inequality)"
+        )
+
+
+def _reachable_from(root: str, joints) -> set[str]:
+    children: dict[str, list[str]] = {}
+    for joint in joints:
+        children.setdefault(joint.parent, []).append(joint.child)
+    seen, stack = {root}, [root]
+    while stack:
+        for child in children.get(stack.pop(), []):
+            if child not in seen:
+                seen.add(child)
+                stack.append(child)
+    return seen
 
 
 def _foot_box_length(where: str, foot) -> float:

@@ -17,6 +17,11 @@ Forward pass: u_i = clip(u_i + alpha k_i + K_i (x_i - xbar_i)), a backtracking l
 alpha accepting when the actual reduction is at least ACCEPT_RATIO of the expected one
 dV(alpha) = -(alpha sum k'Qu + alpha^2/2 sum k'Quu k). Stop when the expected reduction of a
 full step falls below the tolerance.
+
+Numerical guards: a non-finite (NaN/inf) initial rollout, derivative, backward-pass gain or
+expected reduction stops the solve and returns a Solution with ``converged=False`` and the reason
+(the last accepted, finite iterate; for a non-finite initial rollout, that rollout with cost inf).
+A trial step whose states, controls or cost are not finite is never accepted.
 """
 from __future__ import annotations
 
@@ -186,19 +191,24 @@ def solve(
         guess = Guess(us=np.zeros((problem.horizon, nu)))
     xs, us = rollout(problem, guess)
     cost = problem.cost(xs, us)
-    if not np.isfinite(cost):
-        raise FloatingPointError("the initial rollout has a non-finite cost")
-    history = [cost]
-    mu = MU_MIN
     k = np.zeros_like(us)
     K = np.zeros((len(us), nu, len(problem.x0)))
     Vx = Vxx = None
+    if not (np.isfinite(cost) and _finite(xs, us)):
+        reason = "non-finite initial rollout (NaN or inf in the states, controls or cost)"
+        return Solution(xs, us, k, K, Vx, Vxx, float("inf"), 0, False, reason, [float("inf")])
+    history = [cost]
+    mu = MU_MIN
     reason, converged, iteration = "iteration limit", False, 0
     for iteration in range(1, max_iterations + 1):
         derivatives = problem.derivatives(xs, us)
+        bad = _non_finite_fields(derivatives)
+        if bad:
+            reason = f"non-finite derivatives ({', '.join(bad)}) at iteration {iteration}"
+            break
         while True:
             try:
-                k, K, Vx, Vxx, dv1, dv2 = _backward(problem, derivatives, us, mu, k)
+                backward = _backward(problem, derivatives, us, mu, k)
                 break
             except _NotPositiveDefinite:
                 mu *= MU_FACTOR
@@ -207,6 +217,10 @@ def solve(
         if mu > MU_MAX:
             reason = "regularisation overflow (Quu never positive definite)"
             break
+        if not _finite(*backward):
+            reason = f"non-finite backward pass (gains or value function) at iteration {iteration}"
+            break
+        k, K, Vx, Vxx, dv1, dv2 = backward
         expected_full = -(dv1 + 0.5 * dv2)
         if expected_full < tolerance:
             converged, reason = True, "expected reduction below tolerance"
@@ -215,7 +229,8 @@ def solve(
             new_xs, new_us = _forward(problem, xs, us, k, K, alpha)
             new_cost = problem.cost(new_xs, new_us)
             expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
-            if np.isfinite(new_cost) and cost - new_cost >= ACCEPT_RATIO * expected:
+            if (np.isfinite(new_cost) and cost - new_cost >= ACCEPT_RATIO * expected
+                    and _finite(new_xs, new_us)):
                 break
         else:
             mu *= MU_FACTOR
@@ -229,3 +244,12 @@ def solve(
         if callback is not None:
             callback(iteration, cost)
     return Solution(xs, us, k, K, Vx, Vxx, cost, iteration, converged, reason, history)
+
+
+def _finite(*arrays) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+
+
+def _non_finite_fields(d: Derivatives) -> list[str]:
+    names = ("fx", "fu", "lx", "lu", "lxx", "luu", "lux", "terminal_lx", "terminal_lxx")
+    return [name for name in names if getattr(d, name) is not None and not _finite(getattr(d, name))]
