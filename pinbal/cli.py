@@ -104,6 +104,37 @@ def lqr(**options):
 cli.add_command(replay)
 
 
+@cli.command()
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
+              show_default=True, help="Folder for the tables, claims report, figures and the resumable cache.")
+@click.option("--quick", is_flag=True,
+              help="Two-link body, full foot, grid 5 N s (plus 17.5 N s, the transition), both directions.")
+@click.option("--jobs", type=int, default=None, help="Worker processes [default: all cores].")
+@click.option("--no-figures", is_flag=True, help="Skip the matplotlib figures.")
+def reproduce(out_dir, quick, jobs, no_figures):
+    """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
+
+    Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it."""
+    from pinbal.reproduce import reproduce as run_reproduction
+
+    if jobs is not None and jobs < 1:
+        click.echo("pinbal: error: --jobs must be at least 1", err=True)
+        sys.exit(2)
+    report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures)
+    agree = sum(c["agrees"] for c in report["claims"])
+    for result in report["results"]:
+        for controller in ("ddp", "lqr"):
+            rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: abs(r["push"]))
+            fall = next((r["push"] for r in rows if r["falls"]), None)
+            sat = next((r["push"] for r in rows if r["ankle_saturated"]), None)
+            labels = " ".join(f"{abs(r['push']):g}:{'F' if r['falls'] else r['strategy'][0]}" for r in rows)
+            click.echo(f"{result['body']} foot {result['foot']:g} {'fwd' if result['direction'] > 0 else 'bwd'} "
+                       f"{controller}: saturates {sat}, falls {fall}; {labels}")
+    click.echo(f"claims: {agree} of {len(report['claims'])} agree; exchange improvements: "
+               f"{sum(len(r['log']['improvements']) for r in report['results'])}; "
+               f"{report['timing']['seconds']:.0f} s; written to {out_dir}")
+
+
 def main() -> None:
     """Entry point: usage errors (a non-numeric push, an unknown option) as one line, status 2."""
     try:

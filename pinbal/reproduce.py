@@ -1,0 +1,278 @@
+"""``pinbal reproduce``: libraries, sweeps, the claims report and the figures, resumable.
+
+Tasks are (body, foot scale, direction). Each task writes into OUT/cache/<body>_foot<f>/<dir>/:
+
+- ``library.npz`` and ``exchange_log.json``: the trajectory library after the exchange sweeps;
+- ``<push>_<controller>.json`` per push and controller, and ``<push>_<controller>.npz`` (t, q,
+  tau of the simulated closed loop), written atomically as soon as computed. A rerun reuses
+  every readable cache entry and recomputes missing or corrupt ones.
+
+Controllers per push: ``ddp`` (the push's own library trajectory and its local feedback law
+u = u_i + K_i (x - x_i), as ``pinbal solve``), ``library`` (the nearest-knot policy over the
+whole library of that body, foot and direction, ``pinbal.library.LibraryPolicy``),
+``library_loo`` (the same policy with the push's own trajectory left out: how well the library
+generalises to a push it has not solved) and ``lqr``.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from pinbal.body import load_body
+from pinbal.library import Entry, Library, LibraryPolicy, exchange, grid_pushes, ladder_library
+from pinbal.problem import BalanceProblem
+from pinbal.run import atomic_write, write_json
+from pinbal.simulate import feedback_controller, linear_controller, simulate
+from pinbal.strategy import strategy_of
+from solvers.boxddp import Solution
+
+BODIES = ("one_link", "two_link", "four_link")
+FEET = (1.0, 0.5)
+CONTROLLERS = ("ddp", "library", "library_loo", "lqr")
+# --quick: a 5 N s grid plus 17.5 N s, so the two-link ankle -> hip transition (15 -> 17.5) is seen
+QUICK_OPTIONS = {"step": 5.0, "extra_pushes": (17.5,)}
+FULL_OPTIONS = {"step": 2.5}
+SUMMARY_KEYS = ("body", "push", "foot_scale", "controller", "cost", "falls", "ankle_saturated", "strategy")
+
+
+def task_dir(out: Path, body: str, foot: float, direction: int) -> Path:
+    return Path(out) / "cache" / f"{body}_foot{foot:g}" / ("forward" if direction > 0 else "backward")
+
+
+def _push_name(push: float) -> str:
+    return f"{push:+07.3f}"
+
+
+def summarise(problem: BalanceProblem, controller: str, sim, extra: dict) -> dict:
+    """The fields of ``pinbal.run.run_push``'s summary."""
+    body = problem.body
+    return {
+        "body": body.source, "push": float(problem.push), "foot_scale": body.foot_scale,
+        "controller": controller, "cost": problem.paper_cost(sim.xs, sim.us),
+        "falls": sim.falls, "ankle_saturated": sim.ankle_saturated,
+        "strategy": strategy_of(body.joint_names, sim.q, problem.push),
+        "joints": list(body.joint_names), "q_min": sim.q.min(axis=0).tolist(),
+        "q_max": sim.q.max(axis=0).tolist(), "tau_peak": np.abs(sim.us).max(axis=0).tolist(),
+        "tau0": sim.us[0].tolist(), "first_motion": _first_motion(sim.q),
+        "horizon": problem.horizon * problem.dt,
+        "velocity_weight": problem.criterion.velocity_weight, **extra,
+    }
+
+
+FIRST_MOTION = 0.01  # rad
+
+
+def _first_motion(q: np.ndarray) -> list[int]:
+    """Per joint, the sign of its first excursion beyond FIRST_MOTION rad (0: never)."""
+    signs = []
+    for column in q.T:
+        beyond = np.flatnonzero(np.abs(column) > FIRST_MOTION)
+        signs.append(int(np.sign(column[beyond[0]])) if len(beyond) else 0)
+    return signs
+
+
+# ---------------------------------------------------------------- cache
+def _read_summary(path: Path) -> dict | None:
+    try:
+        data = json.loads(path.read_text())
+        if not all(key in data for key in SUMMARY_KEYS):
+            return None
+        with np.load(path.with_suffix(".npz")) as arrays:
+            arrays["q"], arrays["tau"], arrays["t"]
+        return data
+    except Exception:  # missing, truncated or corrupt: recompute
+        return None
+
+
+def _write_summary(path: Path, summary: dict, sim) -> None:
+    def write_npz(tmp: Path) -> None:
+        with open(tmp, "wb") as stream:
+            np.savez(stream, t=sim.t, q=sim.q, tau=sim.us)
+    atomic_write(path.with_suffix(".npz"), write_npz)
+    write_json(path, summary)
+
+
+def save_library(folder: Path, library: Library) -> None:
+    pushes = sorted(library.entries, key=abs)
+    entries = [library.entries[p] for p in pushes]
+
+    def write_npz(tmp: Path) -> None:
+        with open(tmp, "wb") as stream:
+            np.savez(
+                stream, pushes=np.array(pushes), on_grid=np.array([e.on_grid for e in entries]),
+                seeds=np.array([e.seed for e in entries]), costs=np.array([e.solution.cost for e in entries]),
+                xs=np.stack([e.solution.xs for e in entries]), us=np.stack([e.solution.us for e in entries]),
+                K=np.stack([e.solution.K for e in entries]), sweeps=np.array(library.sweeps),
+            )
+    atomic_write(folder / "library.npz", write_npz)
+    write_json(folder / "exchange_log.json", {"sweeps": library.sweeps, "improvements": library.log})
+
+
+def load_library(folder: Path, body, **problem_options) -> Library | None:
+    try:
+        log = json.loads((folder / "exchange_log.json").read_text())
+        with np.load(folder / "library.npz") as data:
+            entries = {}
+            for i, push in enumerate(data["pushes"].tolist()):
+                xs, us, K = data["xs"][i], data["us"][i], data["K"][i]
+                solution = Solution(xs=xs, us=us, k=np.zeros_like(us), K=K, Vx=np.empty(0), Vxx=np.empty(0),
+                                    cost=float(data["costs"][i]), iterations=0, converged=True, reason="cached")
+                entries[push] = Entry(push, BalanceProblem(body, push, **problem_options), solution,
+                                      str(data["seeds"][i]), bool(data["on_grid"][i]))
+        direction = int(np.sign(next(iter(entries))))
+        return Library(body, direction, entries, log["improvements"], int(log["sweeps"]))
+    except Exception:
+        return None
+
+
+# ---------------------------------------------------------------- one task
+def run_task(
+    body_name: str, foot: float, direction: int, out: Path, step: float = 2.5, largest: float = 25.0,
+    extra_pushes: tuple[float, ...] = (), max_sweeps: int = 3, **problem_options,
+) -> dict:
+    """Library, exchange and the three controllers for every grid push of one direction."""
+    started = time.perf_counter()
+    folder = task_dir(out, body_name, foot, direction)
+    folder.mkdir(parents=True, exist_ok=True)
+    body = load_body(body_name, foot)
+    pushes = sorted(set(grid_pushes(direction, step, largest)) | {direction * abs(p) for p in extra_pushes}, key=abs)
+    rows, computed, cached = [], [], []
+    library = None
+    for push in pushes:
+        for controller in CONTROLLERS:
+            path = folder / f"{_push_name(push)}_{controller}.json"
+            summary = _read_summary(path)
+            if summary is not None:
+                rows.append(summary)
+                cached.append(path.name)
+                continue
+            problem = BalanceProblem(body, push, **problem_options)
+            extra = {}
+            if controller == "lqr":
+                law = linear_controller(problem.lqr.gain)
+            else:
+                if library is None:
+                    library = load_library(folder, body, **problem_options)
+                    if library is None or not all(any(abs(p - q) < 1e-9 for q in library.entries) for p in pushes):
+                        library = ladder_library(body, pushes, **problem_options)
+                        exchange(library, max_sweeps)
+                        save_library(folder, library)
+                entry = library.entries[push]
+                solution = entry.solution
+                open_loop = problem.paper_cost(solution.xs, solution.us)
+                extra = {"seed": entry.seed, "optimized_cost": float(solution.cost), "open_loop_cost": open_loop}
+                if controller == "ddp":
+                    law = feedback_controller(solution.xs, solution.us, solution.K)
+                elif controller == "library":
+                    law = LibraryPolicy(body, [e.solution for e in library.entries.values()])
+                else:  # leave-one-out: the push's own trajectory is not in the library
+                    law = LibraryPolicy(body, [e.solution for p, e in library.entries.items() if abs(p - push) > 1e-9])
+            sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
+            summary = summarise(problem, controller, sim, extra)
+            if controller.startswith("library"):
+                summary["library_trajectories"] = len(library.entries)
+                summary["distinct_knots_used"] = len(set(law.chosen))
+            _write_summary(path, summary, sim)
+            rows.append(summary)
+            computed.append(path.name)
+    log_path = folder / "exchange_log.json"
+    log = json.loads(log_path.read_text()) if log_path.exists() else {"sweeps": 0, "improvements": []}
+    return {"body": body_name, "foot": foot, "direction": direction, "rows": rows, "log": log,
+            "computed": computed, "cached": cached, "seconds": time.perf_counter() - started}
+
+
+def _run_task_star(arguments):
+    task, options = arguments
+    return run_task(*task, **options)
+
+
+# ---------------------------------------------------------------- outputs
+CSV_FIELDS = ("body", "foot_scale", "push", "controller", "falls", "ankle_saturated", "strategy", "cost",
+              "open_loop_cost", "optimized_cost", "seed")
+
+
+def rows_to_csv(rows: list[dict]) -> str:
+    joints = rows[0]["joints"]
+    header = list(CSV_FIELDS) + [f"{k}_{j}" for k in ("q_min", "q_max", "tau_peak") for j in joints]
+    stream = io.StringIO()
+    writer = csv.writer(stream)
+    writer.writerow(header)
+    for row in rows:
+        values = [row.get(k, "") for k in CSV_FIELDS]
+        values += [row[k][i] for k in ("q_min", "q_max", "tau_peak") for i in range(len(joints))]
+        writer.writerow(values)
+    return stream.getvalue()
+
+
+def write_tables(out: Path, results: list[dict]) -> list[Path]:
+    """One JSON and one CSV per body and foot, rows sorted by controller then push."""
+    written = []
+    groups: dict[tuple[str, float], list[dict]] = {}
+    for result in results:
+        groups.setdefault((result["body"], result["foot"]), []).extend(result["rows"])
+    for (body, foot), rows in groups.items():
+        rows = sorted(rows, key=lambda r: (r["controller"], r["push"]))
+        stem = Path(out) / f"{body}_foot{foot:g}"
+        write_json(stem.with_suffix(".json"), {"body": body, "foot_scale": foot, "rows": rows})
+        text = rows_to_csv(rows)
+        atomic_write(stem.with_suffix(".csv"), lambda tmp, text=text: tmp.write_text(text))
+        written += [stem.with_suffix(".json"), stem.with_suffix(".csv")]
+    return written
+
+
+def tasks_for(quick: bool) -> list[tuple[str, float, int]]:
+    if quick:
+        return [("two_link", 1.0, 1), ("two_link", 1.0, -1)]
+    order = ("four_link", "two_link", "one_link")  # slowest first
+    return [(b, f, d) for b in order for f in FEET for d in (-1, 1)]
+
+
+def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_bar: bool = True,
+              figures: bool = True) -> dict:
+    from tqdm import tqdm
+
+    from pinbal.claims import write_claims
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    options = dict(QUICK_OPTIONS if quick else FULL_OPTIONS)
+    tasks = tasks_for(quick)
+    jobs = jobs or os.cpu_count() or 1
+    started = time.perf_counter()
+    results = []
+    bar = tqdm(total=len(tasks), desc="reproduce", unit="task", disable=not progress_bar)
+    if jobs == 1:
+        for task in tasks:
+            results.append(run_task(*task, out=out, **options))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+            futures = [pool.submit(_run_task_star, (task, {"out": out, **options})) for task in tasks]
+            for future in as_completed(futures):
+                results.append(future.result())
+                bar.set_postfix_str(f"{results[-1]['body']} foot {results[-1]['foot']:g} "
+                                    f"{'fwd' if results[-1]['direction'] > 0 else 'bwd'} {results[-1]['seconds']:.0f}s")
+                bar.update()
+    bar.close()
+    results.sort(key=lambda r: (r["body"], -r["foot"], r["direction"]))
+    tables = write_tables(out, results)
+    claims = write_claims(out, results)
+    figure_paths = []
+    if figures:
+        from viz.figures import write_figures
+        figure_paths = write_figures(out, results)
+    exchange_rows = [{"body": r["body"], "foot": r["foot"], **entry} for r in results for entry in r["log"]["improvements"]]
+    write_json(out / "exchange.json", {"improvements": exchange_rows})
+    timing = {"seconds": time.perf_counter() - started, "jobs": jobs, "quick": quick,
+              "tasks": [{"body": r["body"], "foot": r["foot"], "direction": r["direction"],
+                         "seconds": r["seconds"], "computed": len(r["computed"]), "cached": len(r["cached"])}
+                        for r in results]}
+    write_json(out / "timing.json", timing)
+    return {"results": results, "tables": tables, "claims": claims, "figures": figure_paths, "timing": timing}

@@ -1,0 +1,105 @@
+"""pinbal reproduce: library exchange, resume, the two-link transition, the claims schema."""
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from pinbal.body import load_body
+from pinbal.claims import evaluate, write_claims
+from pinbal.library import Entry, Library, exchange
+from pinbal.optimize import lqr_guess
+from pinbal.problem import BalanceProblem
+from pinbal.reproduce import CONTROLLERS, QUICK_OPTIONS, run_task, task_dir
+from pinbal.simulate import falls
+from solvers.boxddp import solve
+
+
+@pytest.fixture(scope="module")
+def quick_forward(tmp_path_factory):
+    """The forward task of ``pinbal reproduce --quick`` (two-link, full foot)."""
+    out = tmp_path_factory.mktemp("quick")
+    return out, run_task("two_link", 1.0, 1, out, **QUICK_OPTIONS)
+
+
+def test_two_link_forward_transition(quick_forward):
+    _, result = quick_forward
+    ddp = {r["push"]: r for r in result["rows"] if r["controller"] == "ddp"}
+    assert 15.0 in ddp and 17.5 in ddp
+    assert not ddp[15.0]["falls"] and not ddp[17.5]["falls"]
+    assert ddp[15.0]["strategy"] == "ankle"
+    assert ddp[17.5]["strategy"] == "hip"
+    assert all(ddp[p]["strategy"] == "ankle" for p in ddp if p <= 15.0)
+
+
+def test_library_policy_is_close_to_the_optimum(quick_forward):
+    _, result = quick_forward
+    ddp = {r["push"]: r for r in result["rows"] if r["controller"] == "ddp"}
+    for row in result["rows"]:
+        if row["controller"] == "library" and not ddp[row["push"]]["falls"]:
+            assert not row["falls"]
+            assert row["cost"] <= 1.05 * row["open_loop_cost"]
+
+
+def test_claims_schema(quick_forward, tmp_path):
+    _, result = quick_forward
+    claims = write_claims(tmp_path, [result])
+    data = json.loads((tmp_path / "claims.json").read_text())["claims"]
+    assert [c["id"] for c in data] == [f"C{i}" for i in range(1, 22)]
+    for claim in data:
+        assert set(claim) == {"id", "paper", "measured", "agrees", "note"}
+        assert isinstance(claim["agrees"], bool)
+        assert claim["paper"] and claim["measured"]
+        if not claim["agrees"]:
+            assert claim["note"]
+    assert claims == data
+    text = (tmp_path / "claims.md").read_text()
+    assert all(re.search(rf"\| C{i} \|", text) for i in range(1, 22))
+    # the two-link claims measured on this data are not reported as "not measured"
+    by_id = {c["id"]: c for c in data}
+    assert by_id["C5"]["measured"] != "not measured" and by_id["C5"]["agrees"]
+    assert by_id["C1"]["measured"] == "not measured" and not by_id["C1"]["agrees"]
+
+
+def test_resume_after_interruption(tmp_path):
+    options = {"step": 5.0, "largest": 10.0}
+    first = run_task("one_link", 1.0, 1, tmp_path, **options)
+    assert len(first["computed"]) == 2 * len(CONTROLLERS) and not first["cached"]
+    folder = task_dir(tmp_path, "one_link", 1.0, 1)
+    deleted = folder / "+10.000_ddp.json"
+    corrupt = folder / "+05.000_lqr.json"
+    deleted.unlink()
+    corrupt.write_text('{"body": "one_li')  # an interrupted write
+    second = run_task("one_link", 1.0, 1, tmp_path, **options)
+    assert sorted(second["computed"]) == sorted([deleted.name, corrupt.name])
+    assert len(second["cached"]) == 2 * len(CONTROLLERS) - 2
+    assert len(second["rows"]) == len(first["rows"])
+    key = lambda r: (r["push"], r["controller"])  # noqa: E731
+    assert len({key(r) for r in second["rows"]}) == len(second["rows"])
+    assert sorted(first["rows"], key=key) == sorted(second["rows"], key=key)
+    assert json.loads(corrupt.read_text())["controller"] == "lqr"
+    third = run_task("one_link", 1.0, 1, tmp_path, **options)
+    assert not third["computed"]
+
+
+def test_exchange_log_records_a_fall_turned_into_a_balance():
+    body = load_body("two_link")
+    entries = {}
+    for push, iterations in ((15.0, 300), (17.5, 30)):
+        problem = BalanceProblem(body, push)
+        entries[push] = Entry(push, problem, solve(problem, lqr_guess(problem), max_iterations=iterations), "cold", True)
+    assert falls(body, entries[17.5].solution.xs)  # a cold start falls at 17.5 N s
+    cold_cost = entries[17.5].solution.cost
+    library = exchange(Library(body, 1, entries), max_sweeps=2)
+    improved = [e for e in library.log if e["push"] == 17.5]
+    assert improved and improved[0]["neighbour"] == 15.0
+    assert improved[0]["old_falls"] and not improved[0]["new_falls"]
+    assert improved[0]["old_cost"] == pytest.approx(cold_cost)
+    assert improved[0]["new_cost"] < cold_cost
+    assert not falls(body, library.entries[17.5].solution.xs)
+    assert library.entries[17.5].solution.cost == pytest.approx(improved[-1]["new_cost"])
+
+
+def test_claims_evaluate_without_data_lists_every_claim():
+    assert [c["id"] for c in evaluate([])] == [f"C{i}" for i in range(1, 22)]

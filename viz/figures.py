@@ -1,0 +1,170 @@
+"""The paper's figures from a ``pinbal reproduce`` output folder (matplotlib, PNG).
+
+Per body (and foot): joint angles and torques against time for every forward push of the ddp
+controller (small pushes, below the first non-ankle strategy, solid; larger ones dashed; colour
+by push size), the maximum joint displacement against push for both directions and both feet
+(the paper's Figs. 5, 11, 15, 16), and stick-figure strobes of the largest balanced push in
+each direction with the foot drawn (Figs. 1, 6, 12, 13, 17).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from pinbal.body import load_body  # noqa: E402
+from pinbal.reproduce import _push_name, task_dir  # noqa: E402
+
+STROBE_SECONDS = 0.25
+
+
+def _trajectory(out: Path, body: str, foot: float, push: float, controller: str = "ddp"):
+    direction = 1 if push > 0 else -1
+    path = task_dir(out, body, foot, direction) / f"{_push_name(push)}_{controller}.npz"
+    with np.load(path) as data:
+        return data["t"], data["q"], data["tau"]
+
+
+def _rows(results, body, foot, controller, direction=None):
+    rows = [r for res in results if res["body"] == body and res["foot"] == foot
+            and (direction is None or res["direction"] == direction) for r in res["rows"]
+            if r["controller"] == controller]
+    return sorted(rows, key=lambda r: r["push"])
+
+
+def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | None:
+    rows = _rows(results, body, foot, "ddp", 1)
+    if not rows:
+        return None
+    joints = rows[0]["joints"]
+    switch = next((abs(r["push"]) for r in rows if r["strategy"] != "ankle" and not r["falls"]), np.inf)
+    fig, axes = plt.subplots(2, len(joints), figsize=(4 * len(joints), 6.5), squeeze=False, sharex=True)
+    cmap = plt.get_cmap("viridis")
+    largest = max(abs(r["push"]) for r in rows)
+    for row in rows:
+        t, q, tau = _trajectory(out, body, foot, row["push"])
+        style = "-" if abs(row["push"]) < switch else "--"
+        colour = cmap(abs(row["push"]) / largest)
+        label = f"{row['push']:g} N s" + (" (falls)" if row["falls"] else "")
+        for j, joint in enumerate(joints):
+            axes[0, j].plot(t, q[:, j], style, color=colour, label=label)
+            axes[1, j].plot(t[:-1], tau[:, j], style, color=colour, label=label)
+    for j, joint in enumerate(joints):
+        axes[0, j].set_title(joint)
+        axes[0, j].set_ylabel(f"{joint} angle (rad)")
+        axes[1, j].set_ylabel(f"{joint} torque (N m)")
+        axes[1, j].set_xlabel("time (s)")
+    axes[0, -1].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{body}, foot x{foot:g}, forward pushes (optimized; solid: ankle strategy, dashed: other)")
+    fig.tight_layout()
+    path = Path(out) / "figures" / f"{body}_foot{foot:g}_trajectories.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def displacement_figure(out: Path, results, body: str) -> Path | None:
+    feet = sorted({res["foot"] for res in results if res["body"] == body}, reverse=True)
+    if not feet:
+        return None
+    rows0 = _rows(results, body, feet[0], "ddp")
+    joints = rows0[0]["joints"]
+    fig, axes = plt.subplots(1, len(joints), figsize=(4 * len(joints), 3.8), squeeze=False)
+    for foot, marker in zip(feet, ("o", "s")):
+        for controller, style in (("ddp", "-"), ("lqr", ":")):
+            rows = _rows(results, body, foot, controller)
+            pushes = np.array([r["push"] for r in rows])
+            for j, joint in enumerate(joints):
+                peak = np.array([r["q_max"][j] if abs(r["q_max"][j]) >= abs(r["q_min"][j]) else r["q_min"][j]
+                                 for r in rows])
+                fell = np.array([r["falls"] for r in rows])
+                ax = axes[0, j]
+                ax.plot(pushes, peak, style + marker, ms=4, label=f"{controller}, foot x{foot:g}")
+                if fell.any():
+                    ax.plot(pushes[fell], peak[fell], "x", color="red", ms=7)
+    for j, joint in enumerate(joints):
+        axes[0, j].set_title(joint)
+        axes[0, j].set_xlabel("push (N s), + forward")
+        axes[0, j].set_ylabel(f"max {joint} displacement (rad)")
+        axes[0, j].axhline(0, color="grey", lw=0.5)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"{body}: signed maximum joint displacement vs push (red x: falls)")
+    fig.tight_layout()
+    path = Path(out) / "figures" / f"{body}_displacement.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def _segments(body, q):
+    """(start, end) points in the x-z plane of every link, thin rods with the COM at the middle."""
+    model = body.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    segments = []
+    for j in range(1, model.njoints):
+        start = data.oMi[j].translation
+        end = data.oMi[j].act(2 * model.inertias[j].lever)
+        segments.append(((start[0], start[2]), (end[0], end[2])))
+    return segments
+
+
+def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | None:
+    panels = []
+    for direction in (1, -1):
+        rows = [r for r in _rows(results, body_name, foot, "ddp", direction) if not r["falls"]]
+        if rows:
+            panels.append(max(rows, key=lambda r: abs(r["push"])))
+    if not panels:
+        return None
+    body = load_body(body_name, foot)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 5), squeeze=False)
+    for ax, row in zip(axes[0], panels):
+        t, q, _ = _trajectory(out, body_name, foot, row["push"])
+        names = [next((f.name for f in body.model.frames if f.parentJoint == j and f.type == pin.FrameType.BODY),
+                      body.joint_names[j - 1]) for j in range(1, body.model.njoints)]
+        every = max(1, int(round(STROBE_SECONDS / (t[1] - t[0]))))
+        frames = list(range(0, len(t), every))
+        for n, i in enumerate(frames):
+            alpha = 0.15 + 0.85 * n / max(1, len(frames) - 1)
+            for k, (a, b) in enumerate(_segments(body, q[i])):
+                ax.plot([a[0], b[0]], [a[1], b[1]], "-", color=f"C{k}", alpha=alpha, lw=2,
+                        label=names[k] if n == len(frames) - 1 else None)
+        half = body.foot_length / 2
+        ax.plot([-half, half], [0, 0], "k-", lw=5, label=f"foot ({body.foot_length:.2f} m)")
+        data = body.model.createData()
+        pin.framesForwardKinematics(body.model, data, np.zeros(body.nq))
+        site = data.oMf[body.push_frame].translation
+        ax.annotate(f"push {row['push']:+g} N s", xy=(site[0], site[2]),
+                    xytext=(site[0] - 0.8 * np.sign(row["push"]), site[2] + 0.15),
+                    arrowprops={"arrowstyle": "->", "color": "red"}, color="red", ha="center")
+        ax.set_xlim(-1.3, 1.3)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m), forward")
+        ax.set_ylabel("z (m)")
+        ax.set_title(f"{row['push']:+g} N s, {row['strategy']} strategy, every {STROBE_SECONDS} s")
+        ax.legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{body_name}, foot x{foot:g}: largest balanced pushes (later frames darker)")
+    fig.tight_layout()
+    path = Path(out) / "figures" / f"{body_name}_foot{foot:g}_strobe.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def write_figures(out: Path, results) -> list[Path]:
+    paths = []
+    for body in sorted({r["body"] for r in results}):
+        paths.append(displacement_figure(out, results, body))
+        for foot in sorted({r["foot"] for r in results if r["body"] == body}, reverse=True):
+            paths.append(trajectories_figure(out, results, body, foot))
+            paths.append(strobe_figure(out, results, body, foot))
+    return [p for p in paths if p is not None]
