@@ -94,12 +94,17 @@ def exchange(
             for neighbour in grid[max(0, index - 1): index] + grid[index + 1: index + 2]:
                 entry = library.entries[push]
                 guess = policy_guess(library.entries[neighbour].solution)
-                candidate = solve(entry.problem, guess, max_iterations=SCREEN_ITERATIONS)
-                old, new = rank(body, entry.solution), rank(body, candidate)
-                if not candidate.converged and (not new[0] or new < old):
-                    # a promising screen (balances, or already better): refine it
-                    candidate = solve(entry.problem, policy_guess(candidate), max_iterations=iterations)
-                    new = rank(body, candidate)
+                try:
+                    candidate = solve(entry.problem, guess, max_iterations=SCREEN_ITERATIONS)
+                    old, new = rank(body, entry.solution), rank(body, candidate)
+                    if not candidate.converged and (not new[0] or new < old):
+                        # a promising screen (balances, or already better): refine it
+                        candidate = solve(entry.problem, policy_guess(candidate), max_iterations=iterations)
+                        new = rank(body, candidate)
+                except FloatingPointError:  # the neighbour's law diverges from this start
+                    continue
+                if not np.isfinite(new[1]):
+                    continue
                 if new < old and (new[0] < old[0] or new[1] < old[1] * (1 - 1e-6)):
                     library.log.append({
                         "sweep": sweep, "push": push, "neighbour": neighbour,
