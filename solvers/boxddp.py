@@ -19,7 +19,7 @@ dV(alpha) = -(alpha sum k'Qu + alpha^2/2 sum k'Quu k). Stop when the expected re
 full step falls below the tolerance.
 
 Numerical guards: a non-finite (NaN/inf) initial rollout, derivative, backward-pass gain or
-expected reduction stops the solve and returns a Solution with ``converged=False`` and the reason
+expected reduction, or a box QP that proxsuite does not solve, stops the solve and returns a Solution with ``converged=False`` and the reason
 (the last accepted, finite iterate; for a non-finite initial rollout, that rollout with cost inf).
 A trial step whose states, controls or cost are not finite is never accepted.
 """
@@ -206,6 +206,7 @@ def solve(
         if bad:
             reason = f"non-finite derivatives ({', '.join(bad)}) at iteration {iteration}"
             break
+        qp_failure = None
         while True:
             try:
                 backward = _backward(problem, derivatives, us, mu, k)
@@ -214,6 +215,12 @@ def solve(
                 mu *= MU_FACTOR
                 if mu > MU_MAX:
                     break
+            except ArithmeticError as error:  # solve_box_qp: proxsuite did not reach its precision
+                qp_failure = error
+                break
+        if qp_failure is not None:
+            reason = f"{qp_failure} at iteration {iteration}"
+            break
         if mu > MU_MAX:
             reason = "regularisation overflow (Quu never positive definite)"
             break
