@@ -20,6 +20,7 @@ import numpy as np
 from pinbal.run import atomic_write, write_json
 
 TOLERANCE = 1e-6
+KNEE_STOP = -0.01  # rad, the four-link knee's lower limit in urdf/four_link.urdf
 
 PAPER = {  # the claims as CLAIMS.md words them
     "C1": "one-link: LQR saturates the ankle torque at 10",
@@ -85,6 +86,19 @@ def transition(rows):
 def _peak(row, joint):
     i = row["joints"].index(joint)
     return max(abs(row["q_min"][i]), abs(row["q_max"][i]))
+
+
+def knee_stop_note(rows) -> str:
+    """When falling rows end with the knee on its lower stop, say so (a checked mechanism)."""
+    stuck = [abs(r["push"]) for r in rows if r["falls"] and "knee" in r["joints"]
+             and r["q_min"][r["joints"].index("knee")] <= KNEE_STOP + 1e-9]
+    if not stuck:
+        return ""
+    return (f"falls at {', '.join(f'{p:g}' for p in stuck)} with the knee on its hard stop ({KNEE_STOP} rad): "
+            "the optimizer's soft joint limit lets the trajectory ride the knee at -0.01 rad, the simulation's "
+            "inelastic stop zeroes its velocity there and the closed loop leaves the trajectory (checked on "
+            "four-link -2.5 N s: divergence after 0.49 s; LQR falls there too). A model detail the paper does not "
+            "give (how its knee limit is simulated); not tuned")
 
 
 def _fmt(value):
@@ -241,8 +255,9 @@ def evaluate(results: list[dict]) -> list[dict]:
         ok = hf == 22.5 and hb == 22.5
         return _claim("C14", "largest pushes handled: 22.5 forward and 22.5 backward",
                       f"ddp handles {_fmt(hf)} forward, {_fmt(hb)} backward", ok,
-                      "" if ok else "the continuation ladder and exchange found no balance (or a balance further) there; "
-                      "a local minimum or the unstated arm/joint details")
+                      "" if ok else (knee_stop_note(data.select("four_link", 1.0, "ddp", -1)
+                                                    + data.select("four_link", 1.0, "ddp", 1))
+                                     or "the ladder and exchange found no balance there: a local minimum or unstated details"))
     need("C14", "four-link largest pushes", "four_link", 1.0, c14)
 
     def c15():
@@ -271,7 +286,8 @@ def evaluate(results: list[dict]) -> list[dict]:
         _, _, hb = thresholds("four_link", 0.5, "ddp", -1)
         ok = t == 10.0 and (hb or 0) < (hf or 0)
         return _claim("C17", "half foot: hip strategy from 10; not effective backward",
-                      f"transition {_fmt(t)}; handles {_fmt(hf)} forward, {_fmt(hb)} backward", ok, "")
+                      f"transition {_fmt(t)}; handles {_fmt(hf)} forward, {_fmt(hb)} backward", ok,
+                      "" if ok else knee_stop_note(data.select("four_link", 0.5, "ddp", 1)))
     need("C17", "four-link half foot", "four_link", 0.5, c17)
 
     def c18():
@@ -307,6 +323,10 @@ def evaluate(results: list[dict]) -> list[dict]:
                                    for (b, f), d, hd, hl in comparisons) or "not measured", ok, ""))
     for claim in claims:
         claim["paper"] = PAPER[claim["id"]]
+        number = int(claim["id"][1:])
+        if not claim["agrees"] and not claim["note"] and 13 <= number <= 19:
+            foot = 1.0 if number <= 16 else 0.5
+            claim["note"] = knee_stop_note(data.select("four_link", foot, "ddp", 1) + data.select("four_link", foot, "ddp", -1))
         if not claim["agrees"] and not claim["note"]:
             claim["note"] = ("disagrees; cause not established by this run (candidates: the grid step, a local "
                              "minimum of the ladder/exchange, a model detail the paper does not give)")
