@@ -342,6 +342,29 @@ def write_claims(out: Path, results: list[dict]) -> list[dict]:
     for c in claims:
         cells = [c["id"], c["paper"], c["measured"], "yes" if c["agrees"] else "no", c["note"]]
         lines.append("| " + " | ".join(str(x).replace("|", "/") for x in cells) + " |")
+    lines += ["", "## Exchange: pushes the exchange sweeps improved", "",
+              "| body | foot | push | from neighbour | sweep | cost before | cost after | fell before | falls after |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for result in results:
+        for e in result["log"]["improvements"]:
+            lines.append(f"| {result['body']} | {result['foot']:g} | {e['push']:+g} | {e['neighbour']:+g} | {e['sweep']} | "
+                         f"{e['old_cost']:.6g} | {e['new_cost']:.6g} | {e['old_falls']} | {e['new_falls']} |")
+    lines += ["", "## Library policy against the optimum", "",
+              "Closed-loop paper cost of the nearest-knot library policy over the optimized trajectory's "
+              "open-loop cost, on pushes whose optimized trajectory balances open loop. `library`: the push's own "
+              "trajectory is in the library; `library_loo`: it is left out.", "",
+              "| body | foot | direction | policy | pushes | balanced | median cost ratio | worst cost ratio |",
+              "|---|---|---|---|---|---|---|---|"]
+    for result in results:
+        for policy in ("library", "library_loo"):
+            rows = [r for r in result["rows"] if r["controller"] == policy and r.get("open_loop_cost", 0) > 0
+                    and not r.get("open_loop_falls", r["open_loop_cost"] > 1e3)]
+            if not rows:
+                continue
+            ratios = [r["cost"] / r["open_loop_cost"] for r in rows]
+            lines.append(f"| {result['body']} | {result['foot']:g} | {'fwd' if result['direction'] > 0 else 'bwd'} | "
+                         f"{policy} | {len(rows)} | {sum(not r['falls'] for r in rows)} | {np.median(ratios):.3f} | "
+                         f"{max(ratios):.3g} |")
     text = "\n".join(lines) + "\n"
     atomic_write(Path(out) / "claims.md", lambda tmp: tmp.write_text(text))
     return claims

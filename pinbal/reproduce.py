@@ -29,7 +29,7 @@ from pinbal.body import load_body
 from pinbal.library import Entry, Library, LibraryPolicy, exchange, grid_pushes, ladder_library
 from pinbal.problem import BalanceProblem
 from pinbal.run import atomic_write, write_json
-from pinbal.simulate import feedback_controller, linear_controller, simulate
+from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
 from pinbal.strategy import strategy_of
 from solvers.boxddp import Solution
 
@@ -167,7 +167,8 @@ def run_task(
                 entry = library.entries[push]
                 solution = entry.solution
                 open_loop = problem.paper_cost(solution.xs, solution.us)
-                extra = {"seed": entry.seed, "optimized_cost": float(solution.cost), "open_loop_cost": open_loop}
+                extra = {"seed": entry.seed, "optimized_cost": float(solution.cost), "open_loop_cost": open_loop,
+                         "open_loop_falls": falls(body, solution.xs)}
                 if controller == "ddp":
                     law = feedback_controller(solution.xs, solution.us, solution.K)
                 elif controller == "library":
