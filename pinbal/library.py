@@ -134,6 +134,7 @@ class LibraryPolicy:
 
     def __init__(self, body: Body, solutions: list[Solution]):
         n = body.nq
+        self.trajectories = len(solutions)
         self.weights = np.concatenate((np.full(n, 1 / ANGLE_SCALE), np.full(n, 1 / VELOCITY_SCALE)))
         self.xs = np.concatenate([s.xs[:-1] for s in solutions])
         self.us = np.concatenate([s.us for s in solutions])

@@ -178,7 +178,7 @@ def run_task(
             sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
             summary = summarise(problem, controller, sim, extra)
             if controller.startswith("library"):
-                summary["library_trajectories"] = len(library.entries)
+                summary["library_trajectories"] = law.trajectories
                 summary["distinct_knots_used"] = len(set(law.chosen))
             _write_summary(path, summary, sim)
             rows.append(summary)
