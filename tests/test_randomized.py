@@ -11,7 +11,7 @@ The default run is bounded (the file takes well under 60 s). For a larger, rando
 
     PINBAL_HYPOTHESIS_EXAMPLES=500 PINBAL_HYPOTHESIS_RANDOM=1 pytest tests/test_randomized.py -q
 
-PINBAL_HYPOTHESIS_EXAMPLES multiplies nothing: it is the number of examples of every test here;
+PINBAL_HYPOTHESIS_EXAMPLES sets the number of examples of every test here (not a multiplier);
 PINBAL_HYPOTHESIS_RANDOM=1 turns derandomization off (a failing example is printed by hypothesis,
 with a ``@reproduce_failure`` line to paste).
 """
