@@ -66,6 +66,9 @@ def grid_pushes(direction: int, step: float = 2.5, largest: float = 25.0) -> lis
 
 
 def rank(body: Body, solution: Solution) -> tuple[bool, float]:
+    """As ``optimize._rank``: a non-finite trajectory falls, with infinite cost."""
+    if not np.all(np.isfinite(solution.xs)):
+        return True, float("inf")
     return falls(body, solution.xs), float(solution.cost)
 
 
@@ -103,7 +106,7 @@ def exchange(
                         new = rank(body, candidate)
                 except FloatingPointError:  # the neighbour's law diverges from this start
                     continue
-                if not np.isfinite(new[1]):
+                if not np.isfinite(new[1]):  # never adopt a diverged trajectory
                     continue
                 if new < old and (new[0] < old[0] or new[1] < old[1] * (1 - 1e-6)):
                     library.log.append({

@@ -73,7 +73,10 @@ def _screen(problem: BalanceProblem, guesses: dict[str, Guess]) -> dict[str, Sol
 
 
 def _rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, float]:
-    return falls(problem.body, solution.xs), solution.cost
+    """(falls, cost); a non-finite trajectory (box-DDP returns one as a non-converged Solution
+    with infinite cost) counts as falling, so it never outranks a finite one."""
+    finite = bool(np.all(np.isfinite(solution.xs)))
+    return (not finite) or falls(problem.body, solution.xs), float(solution.cost) if finite else float("inf")
 
 
 def best_of(
@@ -117,23 +120,24 @@ def ladder_solutions(
     When a rung falls after a balanced one, the step is halved (up to MAX_HALVINGS times) and
     the rungs in between are solved (and yielded) first, so the continuation can follow a
     strategy whose basin narrows."""
-    previous, previous_push, solves = None, 0.0, 0
+    previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
     halvings = 0
     while pending:
         rung = pending.pop(0)
         problem = BalanceProblem(body, rung, **problem_options)
-        can_halve = previous is not None and not falls(body, previous.xs) and halvings < MAX_HALVINGS
+        can_halve = previous is not None and not previous_falls and halvings < MAX_HALVINGS
         seed, solution, count = best_of(problem, previous, explore=not can_halve)
         solves += count
         if progress is not None:
             progress(f"{rung:+.3f} N s: cost {solution.cost:.4f} from {seed}")
-        if falls(body, solution.xs) and can_halve:
+        solution_falls = _rank(problem, solution)[0]  # a non-finite trajectory falls
+        if solution_falls and can_halve:
             halvings += 1
             pending.insert(0, rung)
             pending.insert(0, 0.5 * (previous_push + rung))
             continue
-        previous, previous_push = solution, rung
+        previous, previous_push, previous_falls = solution, rung, solution_falls
         yield rung, problem, solution, seed, solves
         solves = 0
 

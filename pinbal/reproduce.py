@@ -51,12 +51,13 @@ def _push_name(push: float) -> str:
 
 
 def summarise(problem: BalanceProblem, controller: str, sim, extra: dict) -> dict:
-    """The fields of ``pinbal.run.run_push``'s summary."""
+    """The fields of ``pinbal.run.run_push``'s summary; a closed loop that diverges to a non-finite
+    state counts as falling (``pinbal.simulate.falls`` alone would call NaN upright)."""
     body = problem.body
     return {
         "body": body.source, "push": float(problem.push), "foot_scale": body.foot_scale,
         "controller": controller, "cost": problem.paper_cost(sim.xs, sim.us),
-        "falls": sim.falls, "ankle_saturated": sim.ankle_saturated,
+        "falls": bool(sim.falls or not np.all(np.isfinite(sim.xs))), "ankle_saturated": sim.ankle_saturated,
         "strategy": strategy_of(body.joint_names, sim.q, problem.push),
         "joints": list(body.joint_names), "q_min": sim.q.min(axis=0).tolist(),
         "q_max": sim.q.max(axis=0).tolist(), "tau_peak": np.abs(sim.us).max(axis=0).tolist(),
@@ -119,6 +120,8 @@ def load_library(folder: Path, body, **problem_options) -> Library | None:
     try:
         log = json.loads((folder / "exchange_log.json").read_text())
         with np.load(folder / "library.npz") as data:
+            if not np.all(np.isfinite(data["xs"])):
+                return None  # a library with a diverged trajectory (an older pinbal adopted them)
             entries = {}
             for i, push in enumerate(data["pushes"].tolist()):
                 xs, us, K = data["xs"][i], data["us"][i], data["K"][i]
@@ -144,11 +147,14 @@ def run_task(
     body = load_body(body_name, foot)
     pushes = sorted(set(grid_pushes(direction, step, largest)) | {direction * abs(p) for p in extra_pushes}, key=abs)
     rows, computed, cached = [], [], []
-    library = None
+    library = load_library(folder, body, **problem_options)
+    if library is not None and not all(any(abs(p - q) < 1e-9 for q in library.entries) for p in pushes):
+        library = None
+    stale = library is None  # summaries of the library's controllers without their library: recompute
     for push in pushes:
         for controller in CONTROLLERS:
             path = folder / f"{_push_name(push)}_{controller}.json"
-            summary = _read_summary(path)
+            summary = None if (stale and controller != "lqr") else _read_summary(path)
             if summary is not None:
                 rows.append(summary)
                 cached.append(path.name)
@@ -159,11 +165,9 @@ def run_task(
                 law = linear_controller(problem.lqr.gain)
             else:
                 if library is None:
-                    library = load_library(folder, body, **problem_options)
-                    if library is None or not all(any(abs(p - q) < 1e-9 for q in library.entries) for p in pushes):
-                        library = ladder_library(body, pushes, **problem_options)
-                        exchange(library, max_sweeps)
-                        save_library(folder, library)
+                    library = ladder_library(body, pushes, **problem_options)
+                    exchange(library, max_sweeps)
+                    save_library(folder, library)
                 entry = library.entries[push]
                 solution = entry.solution
                 open_loop = problem.paper_cost(solution.xs, solution.us)

@@ -103,3 +103,29 @@ def test_exchange_log_records_a_fall_turned_into_a_balance():
 
 def test_claims_evaluate_without_data_lists_every_claim():
     assert [c["id"] for c in evaluate([])] == [f"C{i}" for i in range(1, 22)]
+
+
+@pytest.mark.slow
+def test_thresholds_and_strategies_do_not_depend_on_the_horizon(quick_forward, tmp_path):
+    _, four = quick_forward
+    six = run_task("two_link", 1.0, 1, tmp_path, horizon=6.0, **QUICK_OPTIONS)
+    label = lambda result: {(r["push"], r["controller"]): (r["falls"], r["strategy"])  # noqa: E731
+                            for r in result["rows"] if r["controller"] in ("ddp", "lqr")}
+    assert label(four) == label(six)
+    assert all(r["horizon"] == pytest.approx(6.0) for r in six["rows"])
+
+
+def test_a_diverged_trajectory_ranks_as_falling():
+    import numpy as np
+
+    from pinbal.library import rank
+    from pinbal.optimize import _rank
+
+    body = load_body("two_link")
+    problem = BalanceProblem(body, 5.0)
+    good = solve(problem, lqr_guess(problem), max_iterations=5)
+    bad = solve(problem, lqr_guess(problem), max_iterations=5)
+    bad.xs = bad.xs.copy()
+    bad.xs[200:] = np.nan
+    assert _rank(problem, bad) == (True, float("inf")) == rank(body, bad)
+    assert _rank(problem, good) < _rank(problem, bad)
