@@ -180,7 +180,8 @@ def test_a_non_finite_initial_rollout_is_reported(seed, value, at):
     problem = LinearQuadratic(np.random.default_rng(seed))
     us = np.zeros((problem.horizon, 2))
     us[at, 0] = value
-    solution = solve(problem, Guess(us=us))
+    with np.errstate(invalid="ignore", over="ignore"):
+        solution = solve(problem, Guess(us=us))
     assert not solution.converged and solution.iterations == 0
     assert solution.reason.startswith("non-finite initial rollout")
     assert solution.cost == np.inf

@@ -123,6 +123,22 @@ def test_unreadable_file(tmp_path):
     assert_one_clear_line(lqr(urdf), urdf, "cannot read the URDF file")
 
 
+def test_unreadable_file_in_process(tmp_path, monkeypatch):
+    """The same check where the tests run as root (which reads any file): opening fails."""
+    import pinbal.urdf_check as urdf_check
+    from pinbal.errors import InputError
+
+    urdf = tmp_path / "body.urdf"
+    urdf.write_text(TWO_LINK)
+
+    def denied(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(urdf_check, "open", denied, raising=False)
+    with pytest.raises(InputError, match="cannot read the URDF file \\(Permission denied\\); check its permissions"):
+        urdf_check.foot_length_of(urdf)
+
+
 def test_debug_shows_the_traceback(tmp_path):
     urdf = tmp_path / "body.urdf"
     urdf.write_text(TWO_LINK.replace('mass value="35"', 'mass value="-3"', 1))
