@@ -30,7 +30,7 @@ def solve_box_qp(
     """Solve the box QP; ``hessian`` must be positive definite."""
     n = len(gradient)
     qp = proxsuite.proxqp.dense.QP(n, 0, 0, True)
-    qp.settings.eps_abs = PRECISION
+    qp.settings.eps_abs = PRECISION * max(1.0, float(np.abs(gradient).max()))  # relative to the problem's scale
     qp.settings.eps_rel = 0.0
     qp.settings.verbose = False
     if warm_start is not None:

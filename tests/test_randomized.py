@@ -222,9 +222,7 @@ def test_a_failed_box_qp_is_a_non_converged_solution():
     assert np.all(np.isfinite(solution.xs)) and np.isfinite(solution.cost)
 
 
-@pytest.mark.xfail(raises=ArithmeticError, strict=True,
-                   reason="solvers/qp.py: eps_abs=1e-10 is absolute; with gradients ~1e6 proxsuite cannot "
-                          "reach it (PROXQP_MAX_ITER_REACHED) although the answer is both lower bounds")
 def test_box_qp_with_large_gradients():
+    """Found by hypothesis (seed 640867): gradients ~1e6 need a tolerance scaled to them."""
     sol = solve_box_qp(QP_640867["H"], QP_640867["g"], QP_640867["lower"], QP_640867["upper"])
     np.testing.assert_array_equal(sol.k, QP_640867["lower"])
