@@ -99,7 +99,7 @@ class CrocoddylProblem:
 def build(problem: BalanceProblem) -> CrocoddylProblem:
     """The Crocoddyl shooting problem equal to ``problem`` (same x0, horizon, dt, cost, torque box)."""
     body = problem.body
-    if np.any(body.model.nq != body.model.nv):
+    if body.model.nq != body.model.nv:  # continuous joints (nq = 2) would not difference by subtraction
         raise ValueError("only bodies with nq == nv")
     state = crocoddyl.StateMultibody(body.model)
     actuation = crocoddyl.ActuationModelFull(state)
@@ -120,9 +120,9 @@ class CrocoddylResult:
     xs: np.ndarray
     us: np.ndarray
     cost: float  # Crocoddyl's own total cost of (xs, us)
-    iterations: int
+    iterations: int  # backward passes, counted as pinbal counts them (see solve)
     converged: bool
-    stop: float
+    stop: float  # Crocoddyl's stopping criterion at the end
 
 
 def solve(
@@ -132,11 +132,17 @@ def solve(
     max_iterations: int = 300,
     th_stop: float = 1e-9,
 ) -> CrocoddylResult:
-    """SolverBoxFDDP from the feasible guess (xs, us) (a rollout of us from x0)."""
+    """SolverBoxFDDP from the feasible guess (xs, us) (a rollout of us from x0).
+
+    Every Crocoddyl iteration is a backward pass and a line search, and the convergence test
+    comes at the end of the iteration; ``solver.iter`` is the index of the last iteration, so
+    a converged solve ran iter + 1 backward passes and one stopped by the limit ran iter.
+    pinbal's ``Solution.iterations`` counts backward passes too (its last one finds nothing
+    to gain and stops), so the two counts compare."""
     solver = crocoddyl.SolverBoxFDDP(reference.shooting)
     solver.th_stop = th_stop
-    converged = solver.solve(list(np.asarray(xs, float)), list(np.asarray(us, float)), max_iterations, True)
+    converged = bool(solver.solve(list(np.asarray(xs, float)), list(np.asarray(us, float)), max_iterations, True))
     return CrocoddylResult(
         xs=np.array(solver.xs), us=np.array(solver.us), cost=float(solver.cost),
-        iterations=int(solver.iter), converged=bool(converged), stop=float(solver.stop),
+        iterations=int(solver.iter) + int(converged), converged=converged, stop=float(solver.stop),
     )
