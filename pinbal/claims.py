@@ -89,16 +89,17 @@ def _peak(row, joint):
 
 
 def knee_stop_note(rows) -> str:
-    """When falling rows end with the knee on its lower stop, say so (a checked mechanism)."""
-    stuck = [abs(r["push"]) for r in rows if r["falls"] and "knee" in r["joints"]
+    """When falling rows have the knee on its lower stop, say so; the mechanism was checked on one push."""
+    stuck = [r["push"] for r in rows if r["falls"] and "knee" in r["joints"]
              and r["q_min"][r["joints"].index("knee")] <= KNEE_STOP + 1e-9]
     if not stuck:
         return ""
-    return (f"falls at {', '.join(f'{p:g}' for p in stuck)} with the knee on its hard stop ({KNEE_STOP} rad): "
-            "the optimizer's soft joint limit lets the trajectory ride the knee at -0.01 rad, the simulation's "
-            "inelastic stop zeroes its velocity there and the closed loop leaves the trajectory (checked on "
-            "four-link -2.5 N s: divergence after 0.49 s; LQR falls there too). A model detail the paper does not "
-            "give (how its knee limit is simulated); not tuned")
+    return (f"the four-link ddp closed loop falls at {', '.join(f'{p:+g}' for p in sorted(stuck))} with the knee on "
+            f"its lower stop ({KNEE_STOP} rad). Checked on -2.5 N s: the optimized trajectory rides the knee at "
+            "-0.01 rad (the optimizer's soft limit), the simulation's inelastic hard stop zeroes the knee velocity "
+            "there and the closed loop leaves the trajectory after 0.49 s and falls; the LQR falls there too. "
+            "For the other pushes the knee-stop contact is observed, the same mechanism is likely but not checked. "
+            "How the paper simulates its knee limit is not given; not tuned")
 
 
 def _fmt(value):
@@ -150,7 +151,8 @@ def evaluate(results: list[dict]) -> list[dict]:
         r2 = float(np.corrcoef(x, y)[0, 1] ** 2) if len(x) > 2 else float("nan")
         return _claim("C4", "peak ankle angle grows almost linearly with push size (Fig. 5)",
                       f"R^2 of a line through peak |ankle| vs push over balanced pushes: {r2:.4f}", r2 > 0.98,
-                      "" if r2 > 0.98 else "peak ankle angle is not linear in the push")
+                      "" if r2 > 0.98 else "the criterion R^2 > 0.98 was fixed before measuring; the peak ankle "
+                      "angle bends upward once the ankle torque saturates (from 10 N s), see the displacement figure")
     need("C4", "peak ankle angle grows almost linearly with push size", "one_link", 1.0, c4)
 
     # ---- two link

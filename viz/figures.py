@@ -38,7 +38,7 @@ def _rows(results, body, foot, controller, direction=None):
 
 
 def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | None:
-    rows = _rows(results, body, foot, "ddp", 1)
+    rows = [r for r in _rows(results, body, foot, "ddp", 1) if not r["falls"]]  # the paper plots balances
     if not rows:
         return None
     joints = rows[0]["joints"]
@@ -60,7 +60,7 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
         axes[1, j].set_ylabel(f"{joint} torque (N m)")
         axes[1, j].set_xlabel("time (s)")
     axes[0, -1].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{body}, foot x{foot:g}, forward pushes (optimized; solid: ankle strategy, dashed: other)")
+    fig.suptitle(f"{body}, foot x{foot:g}, balanced forward pushes (optimized; solid: below the first non-ankle strategy, dashed: from it)")
     fig.tight_layout()
     path = Path(out) / "figures" / f"{body}_foot{foot:g}_trajectories.png"
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -125,7 +125,7 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
     if not panels:
         return None
     body = load_body(body_name, foot)
-    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 5), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(max(5 * len(panels), 7.5), 5), squeeze=False)
     for ax, row in zip(axes[0], panels):
         t, q, _ = _trajectory(out, body_name, foot, row["push"])
         names = [next((f.name for f in body.model.frames if f.parentJoint == j and f.type == pin.FrameType.BODY),
