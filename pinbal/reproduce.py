@@ -95,7 +95,8 @@ def _read_summary(path: Path) -> dict | None:
 def _write_summary(path: Path, summary: dict, sim) -> None:
     def write_npz(tmp: Path) -> None:
         with open(tmp, "wb") as stream:
-            np.savez(stream, t=sim.t, q=sim.q, tau=sim.us)
+            np.savez(stream, t=sim.t, q=sim.q, tau=sim.us, body=np.array(summary["body"]),
+                     push=np.array(summary["push"]), foot_scale=np.array(summary["foot_scale"]))
     atomic_write(path.with_suffix(".npz"), write_npz)
     write_json(path, summary)
 

@@ -19,6 +19,7 @@ import pinocchio as pin  # noqa: E402
 
 from pinbal.body import load_body  # noqa: E402
 from pinbal.reproduce import _push_name, task_dir  # noqa: E402
+from viz.strobe import write_strobe_html  # noqa: E402
 
 STROBE_SECONDS = 0.25
 
@@ -157,6 +158,10 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
     plt.close(fig)
+    for row in panels:  # the same strobes as pages to turn around in a browser, next to the PNG
+        npz = task_dir(out, body_name, foot, 1 if row["push"] > 0 else -1) / f"{_push_name(row['push'])}_ddp.npz"
+        write_strobe_html(npz, path.with_name(f"{body_name}_foot{foot:g}_{_push_name(row['push'])}_strobe.html"),
+                          STROBE_SECONDS)
     return path
 
 
