@@ -1,12 +1,14 @@
 """The paper's one-step criterion, exactly as written (no factor 1/2), plus soft joint limits:
 
     L(x, u) = T (wq |q|^2 + wv |v|^2 + wt |u|^2)
-            + T wl (|max(0, q - q_upper)|^2 + |max(0, q_lower - q)|^2).
+            + T wl (|max(0, q - (q_upper - m))|^2 + |max(0, (q_lower + m) - q)|^2).
 
 wq = 1, wt = 0.002; wv = 0 for the one- and two-link bodies and 1 for the four-link body.
-The joint-limit term (wl = LIMIT_WEIGHT) is zero inside the URDF limits, so it never changes the
-cost of a trajectory that respects them; it steers the optimizer away from the limits, which the
-simulation enforces as hard stops. The paper soft-constrains its shoulder limit the same way.
+The joint limits are hard stops in the dynamics (``pinbal.joint_stops``), so no trajectory leaves
+them. The soft-limit term (wl = LIMIT_WEIGHT, from LIMIT_MARGIN = m inside each limit) keeps an
+optimized trajectory from resting on a stop, where the dynamics are not differentiable and DDP
+stalls (its quadratic model predicts reductions that the stop does not give). It is zero for a
+trajectory that keeps m away from the limits; the paper soft-constrains its shoulder limit too.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import numpy as np
 ANGLE_WEIGHT = 1.0
 TORQUE_WEIGHT = 0.002
 LIMIT_WEIGHT = 1.0e5
+LIMIT_MARGIN = 1.0e-3  # rad
 
 
 def default_velocity_weight(body_name: str) -> float:
@@ -51,9 +54,17 @@ class Criterion:
         """The paper's L at each knot, without the joint-limit term: shape (N,)."""
         return (xs**2) @ self.state_weights + (us**2) @ self.torque_weights
 
+    @property
+    def soft_lower(self) -> np.ndarray:
+        return self.q_lower + LIMIT_MARGIN
+
+    @property
+    def soft_upper(self) -> np.ndarray:
+        return self.q_upper - LIMIT_MARGIN
+
     def _violation(self, xs: np.ndarray) -> np.ndarray:
         q = xs[:, : len(self.q_lower)]
-        return np.maximum(q - self.q_upper, 0.0) + np.minimum(q - self.q_lower, 0.0)
+        return np.maximum(q - self.soft_upper, 0.0) + np.minimum(q - self.soft_lower, 0.0)
 
     def running_cost(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
         """L at each knot, joint-limit term included: shape (N,)."""

@@ -1,7 +1,8 @@
 """Closed-loop simulation on the nonlinear model, with the joint limits as hard stops.
 
-Each step is the optimizer's semi-implicit Euler step; then any joint past a limit is put back on
-the limit and its velocity into the stop is zeroed (a perfectly inelastic stop).
+Each step is the optimizer's own step (``pinbal.dynamics``): semi-implicit Euler with perfectly
+inelastic joint stops inside it, so a closed loop on an optimized trajectory's own feedback law
+reproduces that trajectory.
 
 "Falls" (one rule, used everywhere): at the end of the simulated horizon some joint is more than
 FALL_TOLERANCE from upright. A balanced body is back near upright; a fallen one rests on its stops.
@@ -50,27 +51,16 @@ def ankle_saturated(body: Body, us: np.ndarray) -> bool:
 
 
 def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int) -> Simulation:
-    """Run u_i = clip(controller(i, x_i)) from x0 for ``steps`` steps, joint limits as hard stops."""
+    """Run u_i = clip(controller(i, x_i)) from x0 for ``steps`` steps."""
     body, n = dynamics.body, dynamics.n
     xs = np.empty((steps + 1, 2 * n))
     us = np.empty((steps, n))
     xs[0] = x0
     for i in range(steps):
         us[i] = np.clip(controller(i, xs[i]), -body.tau_limit, body.tau_limit)
-        xs[i + 1] = _hard_stops(body, dynamics.step(xs[i], us[i]))
+        xs[i + 1] = dynamics.step(xs[i], us[i])
     t = dynamics.dt * np.arange(steps + 1)
     return Simulation(t, xs, us, falls(body, xs), ankle_saturated(body, us))
-
-
-def _hard_stops(body: Body, x: np.ndarray) -> np.ndarray:
-    n = body.nq
-    q, v = x[:n], x[n:]
-    below, above = q < body.q_lower, q > body.q_upper
-    if below.any() or above.any():
-        q = np.clip(q, body.q_lower, body.q_upper)
-        v = np.where((below & (v < 0)) | (above & (v > 0)), 0.0, v)
-        x = np.concatenate((q, v))
-    return x
 
 
 def feedback_controller(xs: np.ndarray, us: np.ndarray, K: np.ndarray) -> Controller:
