@@ -7,7 +7,10 @@ velocity is the mass-weighted projection of v_f onto the constraint S v+ = b,
     v+ = argmin |v+ - v_f|_M^2  s.t.  S v+ = b,  b = (l_A - q_A) / T,
        = v_f + G (b - S v_f),    G = M^-1 S' (S M^-1 S')^-1,
 
-so that q+ = q + T v+ lands on l_A. The stop's impulse M (v+ - v_f) = S' lambda,
+so that q+ = q + T v+ lands on l_A. The ankle (the first joint, between the foot and the leg) has
+no stop: its torque reaches the ground through the foot, whose centre of pressure bounds it
+(the ankle torque limit), and a stop would apply an unbounded torque there (the body would lean
+on it instead of tipping over the edge of the foot). Past its limits the body falls. The stop's impulse M (v+ - v_f) = S' lambda,
 lambda = (S M^-1 S')^-1 (b - S v_f), is the plastic impact of the stopped joints: the rest of
 the chain feels it through M (a stopped knee is a rigid knee, its torque absorbed). A stop
 only pushes: a joint whose lambda would pull is released, and a joint that the projection
@@ -35,7 +38,8 @@ class JointStops:
 
     def __init__(self, body: Body, dt: float):
         self.dt = dt
-        self.lower, self.upper = body.q_lower, body.q_upper
+        self.lower, self.upper = body.q_lower.copy(), body.q_upper.copy()
+        self.lower[0], self.upper[0] = -np.inf, np.inf  # the ankle: see the module docstring
         self._model = pin.Model(body.model)
         self._model.gravity.setZero()
         self._data = self._model.createData()

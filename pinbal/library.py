@@ -6,13 +6,19 @@ exchanged between trajectories"):
 1. The push grid ``step, 2 step, ..., max`` (with the direction's sign) is solved by the
    continuation ladder of ``pinbal.optimize.ladder_solutions``; every accepted rung (the grid
    pushes and any halving rungs in between) becomes a library trajectory.
-2. Exchange sweeps: every grid push is re-solved by box-DDP warm-started from the closed-loop
-   rollout of each neighbour's optimal feedback law (``policy_guess``); the result replaces the
-   push's trajectory when it ranks better (not falling first, then cost, as ``optimize._rank``).
-   Each neighbour's guess is screened for SCREEN_ITERATIONS iterations and refined (up to
-   EXCHANGE_ITERATIONS) only when the screen balances or already ranks better.
-   Sweeps repeat until one improves nothing (at most ``max_sweeps``). Every improvement is
-   logged: push, neighbour, old and new cost, old and new falls.
+2. Random starts: RANDOM_STARTS seeded states near the grid (the upright body just after a
+   uniformly drawn push in the grid's range, plus normal noise of ANGLE_NOISE rad on the angles
+   and VELOCITY_NOISE rad/s on the velocities), each solved from its nearest library neighbour's
+   policy and the LQR (``optimize.best_of``); the balanced ones join the library.
+3. Exchange sweeps: every start (all trajectories, in order of push) is re-solved by box-DDP
+   warm-started from each neighbour in that order, twice: from the closed-loop rollout of the
+   neighbour's optimal feedback law (``policy_guess``) and from its control sequence played
+   open loop (``controls_guess``). The result replaces the start's trajectory when it ranks
+   better (not falling first, then cost, as ``optimize._rank``). Each guess is screened for
+   SCREEN_ITERATIONS iterations and refined (up to EXCHANGE_ITERATIONS) only when the screen
+   balances or already ranks better. Sweeps repeat until one improves nothing (at most
+   ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
+   and new falls.
 
 Policy: u(x) = clip(u_i + K_i (x - x_i)) of the library knot i nearest to x over all knots of
 all trajectories, in the scaled metric |W (x - x_i)| with W = diag(1/q_scale, ..., 1/v_scale, ...):
@@ -28,13 +34,18 @@ from typing import Callable
 import numpy as np
 
 from pinbal.body import Body
-from pinbal.optimize import SCREEN_ITERATIONS, ladder_solutions, policy_guess
+from pinbal.criterion import LIMIT_MARGIN
+from pinbal.optimize import SCREEN_ITERATIONS, best_of, ladder_solutions, policy_guess
+from pinbal.perturbation import pushed_state
 from pinbal.problem import BalanceProblem
 from pinbal.simulate import Controller, falls
-from solvers.boxddp import Solution, solve
+from solvers.boxddp import Guess, Solution, solve
 
 EXCHANGE_ITERATIONS = 100
 MAX_SWEEPS = 3
+RANDOM_STARTS = 3
+ANGLE_NOISE = 0.01  # rad
+VELOCITY_NOISE = 0.05  # rad/s
 ANGLE_SCALE = 0.25  # rad
 VELOCITY_SCALE = 1.0  # rad/s
 
@@ -84,40 +95,82 @@ def ladder_library(
     return Library(body, direction, entries)
 
 
+def controls_guess(solution: Solution) -> Guess:
+    """A neighbour's control sequence, played open loop."""
+    return Guess(us=solution.us, xs=solution.xs, K=np.zeros_like(solution.K))
+
+
+def random_start_states(body: Body, pushes: list[float], count: int, seed: int) -> list[tuple[float, np.ndarray]]:
+    """``count`` seeded (push, start state) pairs near the grid ``pushes`` (see module docstring)."""
+    rng = np.random.default_rng(seed)
+    sizes = np.abs(pushes)
+    starts = []
+    for _ in range(count):
+        push = float(np.sign(pushes[0]) * rng.uniform(sizes.min(), sizes.max()))
+        x0 = pushed_state(body, push)
+        x0[: body.nq] = np.clip(rng.normal(0.0, ANGLE_NOISE, body.nq), body.q_lower + LIMIT_MARGIN,
+                                body.q_upper - LIMIT_MARGIN)
+        x0[body.nq:] += rng.normal(0.0, VELOCITY_NOISE, body.nq)
+        starts.append((push, x0))
+    return starts
+
+
+def add_random_starts(
+    library: Library, count: int = RANDOM_STARTS, seed: int = 0,
+    progress: Callable[[str], None] | None = None, **problem_options,
+) -> Library:
+    """Step 2, in place: solve seeded random starts and add the balanced ones."""
+    pushes = sorted(library.entries, key=abs)
+    for push, x0 in random_start_states(library.body, pushes, count, seed):
+        nearest = library.entries[min(pushes, key=lambda p: abs(p - push))]
+        problem = BalanceProblem(library.body, push, start=x0, **problem_options)
+        seed_name, solution, _ = best_of(problem, nearest.solution, explore=False)
+        balanced = not rank(library.body, solution)[0]
+        if balanced:
+            library.entries[push] = Entry(push, problem, solution, f"random start ({seed_name})", False)
+        if progress is not None:
+            progress(f"random start {push:+.3f} N s: cost {solution.cost:.4f}, {'kept' if balanced else 'falls, dropped'}")
+    return library
+
+
 def exchange(
     library: Library, max_sweeps: int = MAX_SWEEPS, iterations: int = EXCHANGE_ITERATIONS,
     progress: Callable[[str], None] | None = None,
 ) -> Library:
-    """Step 2: exchange sweeps between neighbouring grid pushes, in place; returns the library."""
+    """Step 3: exchange sweeps between neighbouring starts, in place; returns the library."""
     body = library.body
+    guesses = {"policy": policy_guess, "controls": controls_guess}
     for sweep in range(1, max_sweeps + 1):
         improved = 0
-        grid = library.grid()
-        for index, push in enumerate(grid):
-            for neighbour in grid[max(0, index - 1): index] + grid[index + 1: index + 2]:
-                entry = library.entries[push]
-                guess = policy_guess(library.entries[neighbour].solution)
-                try:
-                    candidate = solve(entry.problem, guess, max_iterations=SCREEN_ITERATIONS)
-                    old, new = rank(body, entry.solution), rank(body, candidate)
-                    if not candidate.converged and (not new[0] or new < old):
-                        # a promising screen (balances, or already better): refine it
-                        candidate = solve(entry.problem, policy_guess(candidate), max_iterations=iterations)
-                        new = rank(body, candidate)
-                except FloatingPointError:  # the neighbour's law diverges from this start
-                    continue
-                if not np.isfinite(new[1]):  # never adopt a diverged trajectory
-                    continue
-                if new < old and (new[0] < old[0] or new[1] < old[1] * (1 - 1e-6)):
-                    library.log.append({
-                        "sweep": sweep, "push": push, "neighbour": neighbour,
-                        "old_cost": old[1], "new_cost": new[1], "old_falls": old[0], "new_falls": new[0],
-                        "improvement": old[1] - new[1],
-                    })
-                    library.entries[push] = Entry(push, entry.problem, candidate, f"exchange from {neighbour:+g}", True)
-                    improved += 1
-                    if progress is not None:
-                        progress(f"sweep {sweep}: {push:+g} improved from {neighbour:+g}: {old[1]:.4f} -> {new[1]:.4f}")
+        starts = sorted(library.entries)
+        for index, push in enumerate(starts):
+            for neighbour in starts[max(0, index - 1): index] + starts[index + 1: index + 2]:
+                for kind, make_guess in guesses.items():
+                    entry = library.entries[push]
+                    guess = make_guess(library.entries[neighbour].solution)
+                    try:
+                        candidate = solve(entry.problem, guess, max_iterations=SCREEN_ITERATIONS)
+                        old, new = rank(body, entry.solution), rank(body, candidate)
+                        if not candidate.converged and (not new[0] or new < old):
+                            # a promising screen (balances, or already better): refine it
+                            candidate = solve(entry.problem, policy_guess(candidate), max_iterations=iterations)
+                            new = rank(body, candidate)
+                    except FloatingPointError:  # the neighbour's guess diverges from this start
+                        continue
+                    if not np.isfinite(new[1]):  # never adopt a diverged trajectory
+                        continue
+                    if new < old and (new[0] < old[0] or new[1] < old[1] * (1 - 1e-6)):
+                        library.log.append({
+                            "sweep": sweep, "push": push, "neighbour": neighbour, "guess": kind,
+                            "old_cost": old[1], "new_cost": new[1], "old_falls": old[0], "new_falls": new[0],
+                            "improvement": old[1] - new[1],
+                        })
+                        library.entries[push] = Entry(push, entry.problem, candidate,
+                                                      f"exchange from {neighbour:+g} ({kind})", entry.on_grid)
+                        improved += 1
+                        if progress is not None:
+                            progress(f"sweep {sweep}: {push:+g} improved from {neighbour:+g} ({kind}): "
+                                     f"{old[1]:.4f} -> {new[1]:.4f}")
         library.sweeps = sweep
         if improved == 0:
             break
@@ -125,10 +178,12 @@ def exchange(
 
 
 def build_library(
-    body: Body, pushes: list[float], max_sweeps: int = MAX_SWEEPS,
-    progress: Callable[[str], None] | None = None, **problem_options,
+    body: Body, pushes: list[float], max_sweeps: int = MAX_SWEEPS, random_starts: int = RANDOM_STARTS,
+    seed: int = 0, progress: Callable[[str], None] | None = None, **problem_options,
 ) -> Library:
+    """Steps 1-3 of the module docstring."""
     library = ladder_library(body, pushes, progress, **problem_options)
+    add_random_starts(library, random_starts, seed, progress, **problem_options)
     return exchange(library, max_sweeps, progress=progress)
 
 

@@ -27,7 +27,10 @@ class BalanceProblem:
         angle_weight: float = 1.0,
         torque_weight: float = 0.002,
         dt: float = TIME_STEP,
+        start: np.ndarray | None = None,
     ):
+        """``start``: a start state other than the upright body just after ``push`` (a library's
+        random start near the push grid)."""
         if velocity_weight is None:
             velocity_weight = default_velocity_weight(body.name)
         self.body = body
@@ -39,7 +42,7 @@ class BalanceProblem:
             velocity_weight=velocity_weight, torque_weight=torque_weight,
         )
         self.lqr = upright_lqr(self.dynamics, self.criterion)
-        self.x0 = pushed_state(body, push)
+        self.x0 = pushed_state(body, push) if start is None else np.array(start, dtype=float)
         self.horizon = int(round(horizon / dt))
         self.u_lower = -body.tau_limit
         self.u_upper = body.tau_limit

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from pinbal.body import load_body
-from pinbal.library import Entry, Library, LibraryPolicy, exchange, grid_pushes, ladder_library
+from pinbal.library import Entry, Library, LibraryPolicy, build_library, grid_pushes
 from pinbal.problem import BalanceProblem
 from pinbal.run import atomic_write, write_json
 from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
@@ -128,7 +128,8 @@ def load_library(folder: Path, body, **problem_options) -> Library | None:
                 xs, us, K = data["xs"][i], data["us"][i], data["K"][i]
                 solution = Solution(xs=xs, us=us, k=np.zeros_like(us), K=K, Vx=np.empty(0), Vxx=np.empty(0),
                                     cost=float(data["costs"][i]), iterations=0, converged=True, reason="cached")
-                entries[push] = Entry(push, BalanceProblem(body, push, **problem_options), solution,
+                problem = BalanceProblem(body, push, start=xs[0], **problem_options)
+                entries[push] = Entry(push, problem, solution,
                                       str(data["seeds"][i]), bool(data["on_grid"][i]))
         direction = int(np.sign(next(iter(entries))))
         return Library(body, direction, entries, log["improvements"], int(log["sweeps"]))
@@ -166,8 +167,7 @@ def run_task(
                 law = linear_controller(problem.lqr.gain)
             else:
                 if library is None:
-                    library = ladder_library(body, pushes, **problem_options)
-                    exchange(library, max_sweeps)
+                    library = build_library(body, pushes, max_sweeps, **problem_options)
                     save_library(folder, library)
                 entry = library.entries[push]
                 solution = entry.solution

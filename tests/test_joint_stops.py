@@ -59,19 +59,31 @@ def test_a_stop_only_pushes(four_link):
 
 
 @pytest.mark.parametrize("name", ["two_link", "four_link"])
-def test_no_step_leaves_the_limits(name):
+def test_no_step_takes_a_joint_above_the_ankle_past_its_limits(name):
     problem = BalanceProblem(load_body(name), 5.0, horizon=0.5)
     body, rng = problem.body, np.random.default_rng(5)
     n, engaged = body.nq, 0
+    lower, upper = body.q_lower[1:], body.q_upper[1:]
     for _ in range(300):
         q = rng.uniform(body.q_lower, body.q_upper)
-        q[rng.random(n) < 0.3] = body.q_lower[0]  # many states on or near a limit
-        q = np.clip(q, body.q_lower, body.q_upper)
+        on_limit = rng.random(n) < 0.3  # many states on a limit
+        q = np.where(on_limit, np.where(rng.random(n) < 0.5, body.q_lower, body.q_upper), q)
         x = np.concatenate((q, rng.normal(0.0, 5.0, n)))
-        x_next = problem.step(x, rng.uniform(problem.u_lower, problem.u_upper))
-        assert np.all(x_next[:n] >= body.q_lower - 1e-12) and np.all(x_next[:n] <= body.q_upper + 1e-12)
-        engaged += np.any(np.isclose(x_next[:n], body.q_lower, atol=1e-12) | np.isclose(x_next[:n], body.q_upper, atol=1e-12))
-    assert engaged > 50  # the stops were exercised
+        q_next = problem.step(x, rng.uniform(problem.u_lower, problem.u_upper))[1:n]
+        assert np.all(q_next >= lower - 1e-12) and np.all(q_next <= upper + 1e-12)
+        engaged += np.any(np.isclose(q_next, lower, atol=1e-12) | np.isclose(q_next, upper, atol=1e-12))
+    assert engaged > 30  # the stops were exercised
+
+
+def test_the_ankle_has_no_stop(four_link):
+    """Its torque goes through the foot: leaning forward past -0.4 rad, the body tips on."""
+    body, dynamics = four_link.body, four_link.dynamics
+    q = np.zeros(4)
+    q[0] = body.q_lower[0]
+    v = np.zeros(4)
+    v[0] = -1.0
+    x_next = dynamics.step(np.concatenate((q, v)), np.zeros(4))
+    assert x_next[0] < body.q_lower[0] and x_next[4] < -1.0
 
 
 def test_jacobians_where_stops_engage_match_finite_differences(four_link):

@@ -3,7 +3,8 @@
 Per body (and foot): joint angles and torques against time for every forward push of the ddp
 controller (small pushes, below the first non-ankle strategy, solid; larger ones dashed; colour
 by push size), the maximum joint displacement against push for both directions and both feet
-(the paper's Figs. 5, 11, 15, 16), and stick-figure strobes of the largest balanced push in
+(the paper's Figs. 5, 11, 15, 16), the shoulder angle against time for every balanced push of
+a body with a shoulder (Fig. 14: the largest backward push red dashed), and stick-figure strobes of the largest balanced push in
 each direction with the foot drawn (Figs. 1, 6, 12, 13, 17).
 """
 from __future__ import annotations
@@ -104,6 +105,38 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
     return path
 
 
+def shoulder_figure(out: Path, results, body: str) -> Path | None:
+    """Fig. 14: shoulder angle against time, balanced pushes of both directions, one panel per foot."""
+    feet = sorted({res["foot"] for res in results if res["body"] == body}, reverse=True)
+    rows_of = {foot: [r for r in _rows(results, body, foot, "ddp") if not r["falls"]] for foot in feet}
+    first = next((rows[0] for rows in rows_of.values() if rows), None)
+    if first is None or "shoulder" not in first["joints"]:
+        return None
+    j = first["joints"].index("shoulder")
+    fig, axes = plt.subplots(1, len(feet), figsize=(6 * len(feet), 4.2), squeeze=False, sharey=True)
+    for ax, foot in zip(axes[0], feet):
+        rows = rows_of[foot]
+        largest = max((abs(r["push"]) for r in rows), default=1.0)
+        backward = [r["push"] for r in rows if r["push"] < 0]
+        for row in rows:
+            t, q, _ = _trajectory(out, body, foot, row["push"])
+            forward = row["push"] > 0
+            colour = plt.get_cmap("Blues" if forward else "Greens")(0.3 + 0.7 * abs(row["push"]) / largest)
+            if backward and row["push"] == min(backward):
+                colour = "red"
+            ax.plot(t, q[:, j], "-" if forward else "--", color=colour, label=f"{row['push']:+g} N s")
+        ax.set_title(f"foot x{foot:g}")
+        ax.set_xlabel("time (s)")
+        ax.legend(fontsize=6, ncol=2)
+    axes[0, 0].set_ylabel("shoulder angle (rad), + arm forward")
+    fig.suptitle(f"{body}: shoulder, balanced pushes (solid forward, dashed backward, red: largest backward)")
+    fig.tight_layout()
+    path = Path(out) / "figures" / f"{body}_shoulder.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def _segments(body, q):
     """(start, end) points in the x-z plane of every link, thin rods with the COM at the middle."""
     model = body.model
@@ -169,6 +202,7 @@ def write_figures(out: Path, results) -> list[Path]:
     paths = []
     for body in sorted({r["body"] for r in results}):
         paths.append(displacement_figure(out, results, body))
+        paths.append(shoulder_figure(out, results, body))
         for foot in sorted({r["foot"] for r in results if r["body"] == body}, reverse=True):
             paths.append(trajectories_figure(out, results, body, foot))
             paths.append(strobe_figure(out, results, body, foot))
