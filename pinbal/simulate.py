@@ -2,10 +2,13 @@
 
 Each step is the optimizer's own step (``pinbal.dynamics``): semi-implicit Euler with perfectly
 inelastic joint stops inside it, so a closed loop on an optimized trajectory's own feedback law
-reproduces that trajectory.
+reproduces that trajectory. The ankle has no stop (``pinbal.joint_stops``): once it leaves its
+limits the body has tipped over the foot, and the simulation holds it there, at rest on the ankle
+limit (it lies where it fell; the model has no ground to stop it otherwise).
 
-"Falls" (one rule, used everywhere): at the end of the simulated horizon some joint is more than
-FALL_TOLERANCE from upright. A balanced body is back near upright; a fallen one rests on its stops.
+"Falls" (one rule, used everywhere, on simulations and on optimized trajectories alike): the ankle
+leaves its limits at some step, or at the end of the horizon some joint is more than
+FALL_TOLERANCE from upright. A balanced body is back near upright.
 "Saturated": the ankle torque reaches its limit (to 0.1 %) at some step.
 """
 from __future__ import annotations
@@ -41,9 +44,16 @@ class Simulation:
         return self.xs[:, self.us.shape[1] :]
 
 
+def tipped(body: Body, xs: np.ndarray) -> bool:
+    """The ankle is past its limits in some state of ``xs`` (one state or a trajectory): the body
+    has tipped over the foot."""
+    ankle = xs[..., 0]
+    return bool(np.any((ankle < body.q_lower[0]) | (ankle > body.q_upper[0])))
+
+
 def falls(body: Body, xs: np.ndarray) -> bool:
     """The fall rule on a state trajectory."""
-    return bool(np.max(np.abs(xs[-1, : body.nq])) > FALL_TOLERANCE)
+    return tipped(body, xs) or bool(np.max(np.abs(xs[-1, : body.nq])) > FALL_TOLERANCE)
 
 
 def ankle_saturated(body: Body, us: np.ndarray) -> bool:
@@ -57,6 +67,11 @@ def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: 
     us = np.empty((steps, n))
     xs[0] = x0
     for i in range(steps):
+        if tipped(body, xs[i]):  # fallen: it lies there, unactuated
+            xs[i:] = np.concatenate((xs[i, :n], np.zeros(n)))
+            xs[i:, 0] = np.clip(xs[i, 0], body.q_lower[0], body.q_upper[0])
+            us[i:] = 0.0
+            break
         us[i] = np.clip(controller(i, xs[i]), -body.tau_limit, body.tau_limit)
         xs[i + 1] = dynamics.step(xs[i], us[i])
     t = dynamics.dt * np.arange(steps + 1)
