@@ -7,7 +7,7 @@ Definitions used on the sweep rows (one body, foot, controller, direction; pushe
   up to it balances); None when nothing falls (then the grid's largest push is handled);
 - ``transition`` the smallest balanced push whose strategy label is not ``ankle``.
 
-A claim not measured in this run (``--quick`` runs the two-link full foot only) is reported with
+A claim not measured in this run (``--quick`` and ``--body`` leave bodies or feet out) is reported with
 ``agrees: false`` and the note "not measured". The notes are written from the numbers; no
 threshold is tuned to match the paper.
 """
@@ -113,7 +113,7 @@ def _claim(cid, paper, measured, agrees, note=""):
 def evaluate(results: list[dict]) -> list[dict]:
     data = Rows(results)
     claims = []
-    missing = "not measured in this run (run without --quick)"
+    missing = "not measured in this run (--quick and --body leave bodies or the half foot out)"
 
     def need(cid, paper, body, foot, compute):
         if not data.has(body, foot):

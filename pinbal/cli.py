@@ -1,6 +1,7 @@
 """The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline."""
 from __future__ import annotations
 
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -8,7 +9,7 @@ from pathlib import Path
 import click
 
 from pinbal.body import BUILT_IN_BODIES, load_body
-from pinbal.errors import InputError
+from pinbal.errors import InputError, Terminated
 from pinbal.problem import DEFAULT_HORIZON
 from pinbal.run import run_push, save_run, write_json
 from viz.command import replay
@@ -108,19 +109,24 @@ cli.add_command(replay)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
               show_default=True, help="Folder for the tables, claims report, figures and the resumable cache.")
 @click.option("--quick", is_flag=True,
-              help="Two-link body, full foot, grid 5 N s (plus 17.5 N s, the transition), both directions.")
+              help="Full foot only, grid 5 N s (plus 17.5 N s, the two-link transition), both directions; "
+                   "the two-link body unless --body is given.")
+@click.option("--body", "bodies", multiple=True, type=click.Choice(BUILT_IN_BODIES),
+              help="Reproduce this body only; repeat for several [default: all, two_link with --quick]. "
+                   "Claims on the others are reported as not measured.")
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: all cores].")
 @click.option("--no-figures", is_flag=True, help="Skip the matplotlib figures.")
-def reproduce(out_dir, quick, jobs, no_figures):
+def reproduce(out_dir, quick, bodies, jobs, no_figures):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
-    Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it."""
+    Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
+    SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only."""
     from pinbal.reproduce import reproduce as run_reproduction
 
     if jobs is not None and jobs < 1:
         click.echo("pinbal: error: --jobs must be at least 1", err=True)
         sys.exit(2)
-    report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures)
+    report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies)
     agree = sum(c["agrees"] for c in report["claims"])
     for result in report["results"]:
         for controller in ("ddp", "lqr"):
@@ -135,13 +141,19 @@ def reproduce(out_dir, quick, jobs, no_figures):
                f"{report['timing']['seconds']:.0f} s; written to {out_dir}")
 
 
+def _raise_terminated(signum, frame):
+    raise Terminated
+
+
 def main() -> None:
-    """Entry point: usage errors (a non-numeric push, an unknown option) as one line, status 2."""
+    """Entry point: usage errors (a non-numeric push, an unknown option) as one line, status 2;
+    Ctrl-C (SIGINT) and SIGTERM unwind, clean-ups included, and exit with status 128 + the signal."""
+    signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         status = cli.main(standalone_mode=False)
-    except click.exceptions.Abort:
+    except (click.exceptions.Abort, Terminated) as stop:  # click turns KeyboardInterrupt into Abort
         click.echo("pinbal: interrupted", err=True)
-        sys.exit(130)
+        sys.exit(128 + (signal.SIGTERM if isinstance(stop, Terminated) else signal.SIGINT))
     except click.ClickException as error:
         click.echo(f"pinbal: error: {error.format_message()}", err=True)
         sys.exit(2)

@@ -7,6 +7,11 @@ Tasks are (body, foot scale, direction). Each task writes into OUT/cache/<body>_
   tau of the simulated closed loop), written atomically as soon as computed. A rerun reuses
   every readable cache entry and recomputes missing or corrupt ones.
 
+Interrupted (Ctrl-C, or SIGTERM through ``pinbal.cli``), the pool's workers are killed at once
+and the temporary files they were writing deleted: the cache holds complete entries only. Workers
+whose parent was killed outright (SIGKILL) exit within a second; the next run deletes what they
+were writing.
+
 Controllers per push: ``ddp`` (the push's own library trajectory and its local feedback law
 u = u_i + K_i (x - x_i), as ``pinbal solve``), ``library`` (the nearest-knot policy over the
 whole library of that body, foot and direction, ``pinbal.library.LibraryPolicy``),
@@ -19,6 +24,8 @@ import csv
 import io
 import json
 import os
+import signal
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -26,9 +33,10 @@ from pathlib import Path
 import numpy as np
 
 from pinbal.body import load_body
+from pinbal.errors import Terminated
 from pinbal.library import Entry, Library, LibraryPolicy, exchange, grid_pushes, ladder_library
 from pinbal.problem import BalanceProblem
-from pinbal.run import atomic_write, write_json
+from pinbal.run import atomic_write, remove_partial_files, write_json
 from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
 from pinbal.strategy import strategy_of
 from solvers.boxddp import Solution
@@ -225,48 +233,89 @@ def write_tables(out: Path, results: list[dict]) -> list[Path]:
         groups.setdefault((result["body"], result["foot"]), []).extend(result["rows"])
     for (body, foot), rows in groups.items():
         rows = sorted(rows, key=lambda r: (r["controller"], r["push"]))
-        stem = Path(out) / f"{body}_foot{foot:g}"
-        write_json(stem.with_suffix(".json"), {"body": body, "foot_scale": foot, "rows": rows})
+        table = Path(out) / f"{body}_foot{foot:g}.json"  # not with_suffix: foot 0.5 would give _foot0.json
+        write_json(table, {"body": body, "foot_scale": foot, "rows": rows})
         text = rows_to_csv(rows)
-        atomic_write(stem.with_suffix(".csv"), lambda tmp, text=text: tmp.write_text(text))
-        written += [stem.with_suffix(".json"), stem.with_suffix(".csv")]
+        atomic_write(table.with_suffix(".csv"), lambda tmp, text=text: tmp.write_text(text))
+        written += [table, table.with_suffix(".csv")]
     return written
 
 
-def tasks_for(quick: bool) -> list[tuple[str, float, int]]:
-    if quick:
-        return [("two_link", 1.0, 1), ("two_link", 1.0, -1)]
-    order = ("four_link", "two_link", "one_link")  # slowest first
-    return [(b, f, d) for b in order for f in FEET for d in (-1, 1)]
+def tasks_for(quick: bool, bodies: tuple[str, ...] = ()) -> list[tuple[str, float, int]]:
+    """Both directions of every body (default: all; two_link with --quick) and foot (full only with --quick)."""
+    bodies = bodies or (("two_link",) if quick else BODIES)
+    feet = FEET[:1] if quick else FEET
+    order = [b for b in ("four_link", "two_link", "one_link") if b in bodies]  # slowest first
+    return [(b, f, d) for b in order for f in feet for d in (-1, 1)]
+
+
+def _start_worker() -> None:
+    """In a pool worker: leave interrupts to the parent (ignore Ctrl-C, which the terminal sends to
+    the whole process group; die at once on the parent's SIGTERM, not through the handler inherited
+    by fork), and exit when the parent dies without stopping us (SIGKILL)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+def _stop(pool: ProcessPoolExecutor, cache: Path) -> None:
+    """Cancel the queued tasks and kill the running ones, whose finished entries stay cached.
+
+    Left alone, the pool would wait for its running and queued tasks."""
+    workers = list(pool._processes.values())  # no public handle on them before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join()
+    remove_partial_files(cache)
+
+
+def _run_in_pool(tasks: list[tuple], options: dict, workers: int, bar) -> list[dict]:
+    """The tasks' results in the order they complete; on an interrupt the workers are stopped at once."""
+    results = []
+    with ProcessPoolExecutor(workers, initializer=_start_worker) as pool:
+        try:
+            futures = [pool.submit(_run_task_star, (task, options)) for task in tasks]
+            for future in as_completed(futures):
+                result = future.result()
+                results.append(result)
+                bar.set_postfix_str(f"{result['body']} foot {result['foot']:g} "
+                                    f"{'fwd' if result['direction'] > 0 else 'bwd'} {result['seconds']:.0f}s")
+                bar.update()
+        except (KeyboardInterrupt, Terminated):
+            _stop(pool, options["out"] / "cache")
+            raise
+    return results
 
 
 def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_bar: bool = True,
-              figures: bool = True) -> dict:
+              figures: bool = True, bodies: tuple[str, ...] = ()) -> dict:
     from tqdm import tqdm
 
     from pinbal.claims import write_claims
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    remove_partial_files(out / "cache")  # left by a run killed without clean-up (SIGKILL)
     options = dict(QUICK_OPTIONS if quick else FULL_OPTIONS)
-    tasks = tasks_for(quick)
+    tasks = tasks_for(quick, bodies)
     jobs = jobs or os.cpu_count() or 1
     started = time.perf_counter()
     results = []
-    bar = tqdm(total=len(tasks), desc="reproduce", unit="task", disable=not progress_bar)
-    if jobs == 1:
-        for task in tasks:
-            results.append(run_task(*task, out=out, **options))
-            bar.update()
-    else:
-        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
-            futures = [pool.submit(_run_task_star, (task, {"out": out, **options})) for task in tasks]
-            for future in as_completed(futures):
-                results.append(future.result())
-                bar.set_postfix_str(f"{results[-1]['body']} foot {results[-1]['foot']:g} "
-                                    f"{'fwd' if results[-1]['direction'] > 0 else 'bwd'} {results[-1]['seconds']:.0f}s")
+    with tqdm(total=len(tasks), desc="reproduce", unit="task", disable=not progress_bar) as bar:
+        if jobs == 1:
+            for task in tasks:
+                results.append(run_task(*task, out=out, **options))
                 bar.update()
-    bar.close()
+        else:
+            results = _run_in_pool(tasks, {"out": out, **options}, min(jobs, len(tasks)), bar)
     results.sort(key=lambda r: (r["body"], -r["foot"], r["direction"]))
     tables = write_tables(out, results)
     claims = write_claims(out, results)

@@ -78,10 +78,16 @@ def run_push(
     return Run(problem, controller, sim, np.asarray(gains), summary)
 
 
+PARTIAL = ".partial-"  # atomic_write's temporary files are named .<name>.partial-<random><suffix>
+
+
 def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Write through a temporary file in the same folder, then rename: never a partial file."""
+    """Write through a temporary file in the same folder, then rename: never a partial file.
+
+    A process killed mid-write (SIGKILL, or a pool worker stopped by SIGTERM) leaves its temporary
+    file behind; readers open results by name, never these, and ``remove_partial_files`` deletes them."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{PARTIAL}", suffix=path.suffix)
     os.close(handle)
     try:
         write(Path(temporary))
@@ -89,6 +95,12 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     finally:
         if os.path.exists(temporary):
             os.unlink(temporary)
+
+
+def remove_partial_files(folder: Path) -> None:
+    """Delete the temporary files that writers killed inside ``atomic_write`` left under folder."""
+    for path in Path(folder).rglob(f".*{PARTIAL}*"):
+        path.unlink(missing_ok=True)
 
 
 def write_json(path: Path, data: dict) -> None:

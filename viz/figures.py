@@ -19,9 +19,17 @@ import pinocchio as pin  # noqa: E402
 
 from pinbal.body import load_body  # noqa: E402
 from pinbal.reproduce import _push_name, task_dir  # noqa: E402
+from pinbal.run import atomic_write  # noqa: E402
 from viz.strobe import write_strobe_html  # noqa: E402
 
 STROBE_SECONDS = 0.25
+
+
+def _save(fig, path: Path) -> Path:
+    """The figure as a PNG, written atomically (an interrupted run leaves no truncated image)."""
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=90))
+    plt.close(fig)
+    return path
 
 
 def _trajectory(out: Path, body: str, foot: float, push: float, controller: str = "ddp"):
@@ -63,11 +71,7 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
     axes[0, -1].legend(fontsize=7, loc="best")
     fig.suptitle(f"{body}, foot x{foot:g}, balanced forward pushes (optimized; solid: below the first non-ankle strategy, dashed: from it)")
     fig.tight_layout()
-    path = Path(out) / "figures" / f"{body}_foot{foot:g}_trajectories.png"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, Path(out) / "figures" / f"{body}_foot{foot:g}_trajectories.png")
 
 
 def displacement_figure(out: Path, results, body: str) -> Path | None:
@@ -97,11 +101,7 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"{body}: signed maximum joint displacement vs push (red x: falls)")
     fig.tight_layout()
-    path = Path(out) / "figures" / f"{body}_displacement.png"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, Path(out) / "figures" / f"{body}_displacement.png")
 
 
 def _segments(body, q):
@@ -154,10 +154,7 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
         ax.legend(fontsize=7, loc="lower left")
     fig.suptitle(f"{body_name}, foot x{foot:g}: largest balanced pushes (later frames darker)")
     fig.tight_layout()
-    path = Path(out) / "figures" / f"{body_name}_foot{foot:g}_strobe.png"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    path = _save(fig, Path(out) / "figures" / f"{body_name}_foot{foot:g}_strobe.png")
     for row in panels:  # the same strobes as pages to turn around in a browser, next to the PNG
         npz = task_dir(out, body_name, foot, 1 if row["push"] > 0 else -1) / f"{_push_name(row['push'])}_ddp.npz"
         write_strobe_html(npz, path.with_name(f"{body_name}_foot{foot:g}_{_push_name(row['push'])}_strobe.html"),

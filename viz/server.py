@@ -83,10 +83,12 @@ def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
 
 
 def write_static_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
-    """Write the viewer's scene (and its animation) as a self-contained page that opens offline."""
+    """Write the viewer's scene (and its animation), atomically, as a self-contained page that opens offline."""
+    from pinbal.run import atomic_write  # not at the top: ``python -m viz.server`` starts without pinocchio
+
     path = Path(path)
     try:
-        path.write_text(viewer.static_html(), encoding="utf-8")
+        atomic_write(path, lambda tmp: tmp.write_text(viewer.static_html(), encoding="utf-8"))
     except OSError as error:
         raise InputError(f"cannot write {path}: {error.strerror}") from error
     return path
