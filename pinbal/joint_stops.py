@@ -47,7 +47,7 @@ class JointStops:
     def crossing(self, q: np.ndarray, v_free: np.ndarray) -> np.ndarray:
         """Side of each joint's stop that the free step crosses: -1 lower, +1 upper, 0 none."""
         q_free = q + self.dt * v_free
-        return np.where(q_free < self.lower, -1, np.where(q_free > self.upper, 1, 0))
+        return (q_free > self.upper).astype(int) - (q_free < self.lower)
 
     def project(self, q: np.ndarray, v_free: np.ndarray, minv: np.ndarray, side: np.ndarray):
         """v+ and the stopped joints' sides, starting from the free step's crossing sides ``side``;

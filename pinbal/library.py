@@ -13,10 +13,10 @@ exchanged between trajectories"):
 3. Exchange sweeps: every start (all trajectories, in order of push) is re-solved by box-DDP
    warm-started from each neighbour in that order, twice: from the closed-loop rollout of the
    neighbour's optimal feedback law (``policy_guess``) and from its control sequence played
-   open loop (``controls_guess``). The result replaces the start's trajectory when it ranks
-   better (not falling first, then cost, as ``optimize._rank``). Each guess is screened for
-   SCREEN_ITERATIONS iterations and refined (up to EXCHANGE_ITERATIONS) only when the screen
-   balances or already ranks better. Sweeps repeat until one improves nothing (at most
+   open loop (``controls_guess``, balanced neighbours only). The result replaces the start's
+   trajectory when it ranks better (not falling first, then cost, as ``optimize._rank``). Each
+   guess is screened for SCREEN_ITERATIONS iterations and refined (up to EXCHANGE_ITERATIONS)
+   only when the screen already ranks better. Sweeps repeat until one improves nothing (at most
    ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
    and new falls.
 
@@ -146,13 +146,13 @@ def exchange(
         for index, push in enumerate(starts):
             for neighbour in starts[max(0, index - 1): index] + starts[index + 1: index + 2]:
                 for kind, make_guess in guesses.items():
-                    entry = library.entries[push]
-                    guess = make_guess(library.entries[neighbour].solution)
+                    entry, source = library.entries[push], library.entries[neighbour].solution
+                    if kind == "controls" and rank(body, source)[0]:
+                        continue  # a falling neighbour's controls, open loop, only fall again
                     try:
-                        candidate = solve(entry.problem, guess, max_iterations=SCREEN_ITERATIONS)
+                        candidate = solve(entry.problem, make_guess(source), max_iterations=SCREEN_ITERATIONS)
                         old, new = rank(body, entry.solution), rank(body, candidate)
-                        if not candidate.converged and (not new[0] or new < old):
-                            # a promising screen (balances, or already better): refine it
+                        if not candidate.converged and new < old:  # a promising screen: refine it
                             candidate = solve(entry.problem, policy_guess(candidate), max_iterations=iterations)
                             new = rank(body, candidate)
                     except FloatingPointError:  # the neighbour's guess diverges from this start
