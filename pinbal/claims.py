@@ -13,14 +13,15 @@ threshold is tuned to match the paper.
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from pinbal.body import load_body
 from pinbal.run import atomic_write, write_json
 
 TOLERANCE = 1e-6
-KNEE_STOP = -0.01  # rad, the four-link knee's lower limit in urdf/four_link.urdf
 
 PAPER = {  # the claims as CLAIMS.md words them
     "C1": "one-link: LQR saturates the ankle torque at 10",
@@ -51,7 +52,6 @@ PAPER = {  # the claims as CLAIMS.md words them
 class Rows:
     def __init__(self, results: list[dict]):
         self.rows = [row for result in results for row in result["rows"]]
-        self.folders = {}
 
     def select(self, body, foot, controller, direction):
         rows = [r for r in self.rows if r["body"] == body and abs(r["foot_scale"] - foot) < TOLERANCE
@@ -88,18 +88,39 @@ def _peak(row, joint):
     return max(abs(row["q_min"][i]), abs(row["q_max"][i]))
 
 
-def knee_stop_note(rows) -> str:
-    """When falling rows have the knee on its lower stop, say so; the mechanism was checked on one push."""
-    stuck = [r["push"] for r in rows if r["falls"] and "knee" in r["joints"]
-             and r["q_min"][r["joints"].index("knee")] <= KNEE_STOP + 1e-9]
-    if not stuck:
-        return ""
-    return (f"the four-link ddp closed loop falls at {', '.join(f'{p:+g}' for p in sorted(stuck))} with the knee on "
-            f"its lower stop ({KNEE_STOP} rad). Checked on -2.5 N s: the optimized trajectory rides the knee at "
-            "-0.01 rad (the optimizer's soft limit), the simulation's inelastic hard stop zeroes the knee velocity "
-            "there and the closed loop leaves the trajectory after 0.49 s and falls; the LQR falls there too. "
-            "For the other pushes the knee-stop contact is observed, the same mechanism is likely but not checked. "
-            "How the paper simulates its knee limit is not given; not tuned")
+@lru_cache(maxsize=None)
+def _limits(body: str) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    loaded = load_body(body)
+    return loaded.joint_names, loaded.q_lower, loaded.q_upper
+
+
+def stops_reached(row) -> list[str]:
+    """The joints above the ankle that reach a URDF limit (a hard stop) in a row's closed loop."""
+    names, lower, upper = _limits(row["body"])
+    reached = []
+    for j in range(1, len(names)):
+        if row["q_min"][j] <= lower[j] + 1e-9:
+            reached.append(f"{names[j]} {lower[j]:g}")
+        if row["q_max"][j] >= upper[j] - 1e-9:
+            reached.append(f"{names[j]} {upper[j]:+g}")
+    return reached
+
+
+def _stops_text(rows) -> str:
+    parts = [f"{r['push']:+g}: {', '.join(stops_reached(r))}" for r in rows if stops_reached(r)]
+    return "; ".join(parts) if parts else "no joint reaches a stop"
+
+
+def _growth_text(rows, peaks) -> str:
+    """Where the peak grows fastest, for the rule 'the largest push's peak is over twice the next'."""
+    if len(peaks) < 3:
+        return "too few balanced pushes to see a sudden growth. "
+    ratios = [b / a if a > 0 else float("inf") for a, b in zip(peaks, peaks[1:])]
+    k = int(np.argmax(ratios))
+    return (f"by the rule fixed before measuring (largest push's peak over twice the next) no: the peak grows "
+            f"fastest from {abs(rows[k]['push']):g} to {abs(rows[k + 1]['push']):g} N s (x{ratios[k]:.2f}) and keeps "
+            f"growing to the largest push (x{ratios[-1]:.2f} on the last step), a sudden growth over the "
+            f"{len(peaks) - 1 - k} largest pushes rather than the largest alone. ")
 
 
 def _fmt(value):
@@ -181,10 +202,7 @@ def evaluate(results: list[dict]) -> list[dict]:
         rows = [r for r in data.select("two_link", 1.0, "ddp", 1) if not r["falls"] and r["ankle_saturated"]]
         if not rows:
             return _claim("C7", "ankle torque saturates at 70 then decreases smoothly to zero", "never saturates", False, "")
-        ends = []
-        for r in rows:
-            folder = r.get("_folder")
-            ends.append(r["tau_peak"][0])
+        ends = [r["tau_peak"][0] for r in rows]
         ok = all(abs(e - 70.0) < 0.1 for e in ends)
         return _claim("C7", "ankle torque saturates at 70 when reached, then decreases smoothly to zero",
                       f"peak ankle torque {min(ends):.2f}..{max(ends):.2f} N m on the {len(rows)} saturated balanced pushes "
@@ -255,11 +273,15 @@ def evaluate(results: list[dict]) -> list[dict]:
         _, _, hf = thresholds("four_link", 1.0, "ddp", 1)
         _, _, hb = thresholds("four_link", 1.0, "ddp", -1)
         ok = hf == 22.5 and hb == 22.5
+        rows = data.select("four_link", 1.0, "ddp", 1) + data.select("four_link", 1.0, "ddp", -1)
+        large = [r for r in rows if abs(r["push"]) >= 20.0]
+        note = "" if ok else (
+            "joint stops reached at the largest pushes (closed loop): " + _stops_text(large)
+            + ". The paper does not say how its state bounds act (here: inelastic stops, soft limits 0.001 rad "
+            "inside) nor what failed beyond 22.5; a larger push may balance or fall on such details, or the "
+            "ladder and exchange may miss a balance (a local minimum). Not tuned")
         return _claim("C14", "largest pushes handled: 22.5 forward and 22.5 backward",
-                      f"ddp handles {_fmt(hf)} forward, {_fmt(hb)} backward", ok,
-                      "" if ok else (knee_stop_note(data.select("four_link", 1.0, "ddp", -1)
-                                                    + data.select("four_link", 1.0, "ddp", 1))
-                                     or "the ladder and exchange found no balance there: a local minimum or unstated details"))
+                      f"ddp handles {_fmt(hf)} forward, {_fmt(hb)} backward (grid to 25)", ok, note)
     need("C14", "four-link largest pushes", "four_link", 1.0, c14)
 
     def c15():
@@ -269,17 +291,30 @@ def evaluate(results: list[dict]) -> list[dict]:
         sudden = len(peaks) > 2 and peaks[-1] > 2 * peaks[-2]
         first = rows[-1].get("first_motion", [0] * 4)[shoulder] if rows else 0
         ok = sudden and first < 0
+        lowest = min((r["q_min"][shoulder] for r in rows), default=0.0)
+        note = "" if ok else (
+            ("" if sudden else _growth_text(rows, peaks))
+            + ("" if first < 0 else f"the arm first moves forward at the largest balanced backward push; the lowest "
+               f"shoulder angle of any balanced backward push is {lowest:+.3f} rad. The paper soft-constrains the "
+               "shoulder's -0.5 rad limit and says that constraint shapes its three largest pushes; how (weight, "
+               "margin) is not given. Here the arm swings forward, away from that limit. Not tuned"))
         return _claim("C15", "", "backward peak |shoulder| " + ", ".join(
             f"{abs(r['push']):g}:{p:.3f}" for r, p in zip(rows, peaks))
-            + f"; first shoulder motion at the largest balanced backward push: {first:+d} (- is backward)", ok, "")
+            + f"; first shoulder motion at the largest balanced backward push: {first:+d} (- is backward)", ok, note)
     need("C15", "shoulder", "four_link", 1.0, c15)
 
     def c16():
         sl, fl, hl = thresholds("four_link", 1.0, "lqr")
         sd, fd, hd = thresholds("four_link", 1.0, "ddp")
         ok = sl == 12.5 and fl == 17.5 and sd == 10.0 and hd is not None and hl is not None and hd > hl
+        at_10 = next((r for r in data.select("four_link", 1.0, "ddp", 1) if abs(r["push"]) == 10.0), None)
+        note = ""
+        if not ok and sd != 10.0 and at_10 is not None:
+            note = (f"the optimized controller first saturates the ankle at {_fmt(sd)}: at 10 N s its peak ankle "
+                    f"torque is {at_10['tau_peak'][0]:.1f} of 70 N m; one grid step, the paper's exact pushes and "
+                    "model details are not given. Not tuned")
         return _claim("C16", "LQR saturates at 12.5, falls at 17.5; optimized saturates at 10 and handles more",
-                      f"LQR saturates {_fmt(sl)}, falls {_fmt(fl)}; ddp saturates {_fmt(sd)}, handles {_fmt(hd)}", ok, "")
+                      f"LQR saturates {_fmt(sl)}, falls {_fmt(fl)}; ddp saturates {_fmt(sd)}, handles {_fmt(hd)}", ok, note)
     need("C16", "four-link LQR", "four_link", 1.0, c16)
 
     def c17():
@@ -287,25 +322,46 @@ def evaluate(results: list[dict]) -> list[dict]:
         _, _, hf = thresholds("four_link", 0.5, "ddp", 1)
         _, _, hb = thresholds("four_link", 0.5, "ddp", -1)
         ok = t == 10.0 and (hb or 0) < (hf or 0)
+        backward = [r for r in data.select("four_link", 0.5, "ddp", -1) if not r["falls"] and r["strategy"] != "ankle"]
+        note = "" if ok else (
+            ("" if t == 10.0 else f"the first non-ankle strategy is at {_fmt(t)}. ")
+            + ("" if (hb or 0) < (hf or 0) else "backward the hip strategy balances up to "
+               f"{_fmt(hb)}, forward only to {_fmt(hf)}; the balanced backward hip-strategy runs reach these stops: "
+               + _stops_text(backward) + " (a stop carries torque for free; how the paper's 0.1 rad hip bound acts "
+               "is not given). Not tuned"))
         return _claim("C17", "half foot: hip strategy from 10; not effective backward",
-                      f"transition {_fmt(t)}; handles {_fmt(hf)} forward, {_fmt(hb)} backward", ok,
-                      "" if ok else knee_stop_note(data.select("four_link", 0.5, "ddp", 1)))
+                      f"transition {_fmt(t)}; handles {_fmt(hf)} forward, {_fmt(hb)} backward", ok, note)
     need("C17", "four-link half foot", "four_link", 0.5, c17)
 
     def c18():
         rows = [r for r in data.select("four_link", 0.5, "ddp", 1) if not r["falls"]]
         last = rows[-1] if rows else None
         ok = last is not None and abs(last["push"]) == 15.0 and last["strategy"] == "squat"
+        fallen = [r for r in data.select("four_link", 0.5, "ddp", 1) if r["falls"]]
+        squats = [f"{r['push']:+g}" for r in fallen if r["strategy"] == "squat"]
+        note = "" if ok else (
+            f"the best trajectories found from {_fmt(abs(fallen[0]['push']) if fallen else None)} N s on fall "
+            f"(squat-labelled: {', '.join(squats) or 'none'}; they fold the hip onto its -1.5 rad stop and tip over, "
+            "or stay folded past the 4 s horizon). Searched: the ladder with step halving, saturated pulses on every "
+            "joint, random starts, exchange from neighbours' policies and controls; no balance found. A local "
+            "minimum or a model detail the paper does not give. Not tuned")
         return _claim("C18", "half foot: the largest forward push (15) shows a squat",
-                      f"largest balanced {abs(last['push']):g} labelled {last['strategy']}" if last else "none balanced", ok, "")
+                      f"largest balanced {abs(last['push']):g} labelled {last['strategy']}" if last else "none balanced", ok,
+                      note)
     need("C18", "squat", "four_link", 0.5, c18)
 
     def c19():
         s, f, _ = thresholds("four_link", 0.5, "lqr")
         _, _, h = thresholds("four_link", 0.5, "ddp")
         ok = s == 5.0 and f == 10.0 and h is not None and h >= 15.0
+        at_5 = next((r for r in data.select("four_link", 0.5, "lqr", 1) if abs(r["push"]) == 5.0), None)
+        note = "" if ok else "; ".join(part for part in (
+            f"the LQR first saturates at {_fmt(s)}: at 5 N s its peak ankle torque is {at_5['tau_peak'][0]:.2f} of "
+            "35 N m, a grid step" if s != 5.0 and at_5 is not None else "",
+            f"the optimized controller handles {_fmt(h)}, not 15: see C18" if not (h is not None and h >= 15.0) else "",
+        ) if part) + ". Not tuned"
         return _claim("C19", "half foot: LQR saturates at 5, falls at 10; optimized handles 15 forward",
-                      f"LQR saturates {_fmt(s)}, falls {_fmt(f)}; ddp handles {_fmt(h)}", ok, "")
+                      f"LQR saturates {_fmt(s)}, falls {_fmt(f)}; ddp handles {_fmt(h)}", ok, note)
     need("C19", "four-link half foot LQR", "four_link", 0.5, c19)
 
     # ---- general
@@ -328,7 +384,8 @@ def evaluate(results: list[dict]) -> list[dict]:
         number = int(claim["id"][1:])
         if not claim["agrees"] and not claim["note"] and 13 <= number <= 19:
             foot = 1.0 if number <= 16 else 0.5
-            claim["note"] = knee_stop_note(data.select("four_link", foot, "ddp", 1) + data.select("four_link", foot, "ddp", -1))
+            claim["note"] = ("joint stops reached (closed loop): "
+                             + _stops_text(data.select("four_link", foot, "ddp", 1) + data.select("four_link", foot, "ddp", -1)))
         if not claim["agrees"] and not claim["note"]:
             claim["note"] = ("disagrees; cause not established by this run (candidates: the grid step, a local "
                              "minimum of the ladder/exchange, a model detail the paper does not give)")
@@ -345,11 +402,15 @@ def write_claims(out: Path, results: list[dict]) -> list[dict]:
         cells = [c["id"], c["paper"], c["measured"], "yes" if c["agrees"] else "no", c["note"]]
         lines.append("| " + " | ".join(str(x).replace("|", "/") for x in cells) + " |")
     lines += ["", "## Exchange: pushes the exchange sweeps improved", "",
-              "| body | foot | push | from neighbour | sweep | cost before | cost after | fell before | falls after |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "Each row: a start whose trajectory a neighbour's warm start (`policy`: the closed-loop rollout "
+              "of its feedback law; `controls`: its controls open loop) improved over what the continuation "
+              "ladder (or a random start's own solve) had found.", "",
+              "| body | foot | push | from neighbour | guess | sweep | cost before | cost after | fell before | falls after |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for result in results:
         for e in result["log"]["improvements"]:
-            lines.append(f"| {result['body']} | {result['foot']:g} | {e['push']:+g} | {e['neighbour']:+g} | {e['sweep']} | "
+            lines.append(f"| {result['body']} | {result['foot']:g} | {e['push']:+g} | {e['neighbour']:+g} | "
+                         f"{e['guess']} | {e['sweep']} | "
                          f"{e['old_cost']:.6g} | {e['new_cost']:.6g} | {e['old_falls']} | {e['new_falls']} |")
     lines += ["", "## Library policy against the optimum", "",
               "Closed-loop paper cost of the nearest-knot library policy over the optimized trajectory's "
