@@ -34,7 +34,7 @@ import numpy as np
 
 from pinbal.body import load_body
 from pinbal.errors import Terminated
-from pinbal.library import Entry, Library, LibraryPolicy, build_library, grid_pushes
+from pinbal.library import RANDOM_STARTS, Entry, Library, LibraryPolicy, build_library, grid_pushes
 from pinbal.problem import BalanceProblem
 from pinbal.run import atomic_write, remove_partial_files, write_json
 from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
@@ -44,8 +44,9 @@ from solvers.boxddp import Solution
 BODIES = ("one_link", "two_link", "four_link")
 FEET = (1.0, 0.5)
 CONTROLLERS = ("ddp", "library", "library_loo", "lqr")
-# --quick: a 5 N s grid plus 17.5 N s, so the two-link ankle -> hip transition (15 -> 17.5) is seen
-QUICK_OPTIONS = {"step": 5.0, "extra_pushes": (17.5,)}
+# --quick: a 5 N s grid plus 17.5 N s, so the two-link ankle -> hip transition (15 -> 17.5) is seen;
+# up to 20 N s, one random start and one exchange sweep, to stay under 3 minutes on 2 cores
+QUICK_OPTIONS = {"step": 5.0, "largest": 20.0, "extra_pushes": (17.5,), "random_starts": 1, "max_sweeps": 1}
 FULL_OPTIONS = {"step": 2.5}
 SUMMARY_KEYS = ("body", "push", "foot_scale", "controller", "cost", "falls", "ankle_saturated", "strategy")
 
@@ -148,7 +149,8 @@ def load_library(folder: Path, body, **problem_options) -> Library | None:
 # ---------------------------------------------------------------- one task
 def run_task(
     body_name: str, foot: float, direction: int, out: Path, step: float = 2.5, largest: float = 25.0,
-    extra_pushes: tuple[float, ...] = (), max_sweeps: int = 3, **problem_options,
+    extra_pushes: tuple[float, ...] = (), max_sweeps: int = 3, random_starts: int = RANDOM_STARTS,
+    **problem_options,
 ) -> dict:
     """Library, exchange and the three controllers for every grid push of one direction."""
     started = time.perf_counter()
@@ -175,7 +177,7 @@ def run_task(
                 law = linear_controller(problem.lqr.gain)
             else:
                 if library is None:
-                    library = build_library(body, pushes, max_sweeps, **problem_options)
+                    library = build_library(body, pushes, max_sweeps, random_starts, **problem_options)
                     save_library(folder, library)
                 entry = library.entries[push]
                 solution = entry.solution

@@ -100,8 +100,10 @@ def reference(tmp_path_factory) -> Path:
     return folder / "out"
 
 
-@pytest.mark.parametrize("signal_number, to_group", [(signal.SIGTERM, False), (signal.SIGINT, True)],
-                         ids=["SIGTERM to pinbal", "SIGINT to its process group (Ctrl-C)"])
+@pytest.mark.parametrize("signal_number, to_group", [
+    pytest.param(signal.SIGTERM, False, id="SIGTERM to pinbal"),
+    pytest.param(signal.SIGINT, True, id="SIGINT to its process group (Ctrl-C)", marks=pytest.mark.slow),
+])
 def test_an_interrupted_reproduction_resumes_to_the_same_results(reference, tmp_path, signal_number, to_group):
     out, stderr = tmp_path / "out", tmp_path / "interrupted.stderr"
     process, workers = start_and_wait_for_summaries(out, stderr)
