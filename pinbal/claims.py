@@ -294,7 +294,7 @@ def evaluate(results: list[dict]) -> list[dict]:
         lowest = min((r["q_min"][shoulder] for r in rows), default=0.0)
         note = "" if ok else (
             ("" if sudden else _growth_text(rows, peaks))
-            + ("" if first < 0 else f"the arm first moves forward at the largest balanced backward push; the lowest "
+            + ("" if first < 0 else f"The arm first moves forward at the largest balanced backward push; the lowest "
                f"shoulder angle of any balanced backward push is {lowest:+.3f} rad. The paper soft-constrains the "
                "shoulder's -0.5 rad limit and says that constraint shapes its three largest pushes; how (weight, "
                "margin) is not given. Here the arm swings forward, away from that limit. Not tuned"))
