@@ -10,7 +10,9 @@ from chain_urdf import chain_urdf, random_chain
 from pinbal.body import load_body
 from pinbal.optimize import solve_push
 from pinbal.problem import BalanceProblem
-from transcription import aba_error, criterion, forward_dynamics, oracle_cost, solve_transcription
+from transcription import (
+    ALL_STARTS, aba_error, criterion, forward_dynamics, oracle_cost, solve_transcription,
+)
 
 FEASIBILITY = 1e-8
 
@@ -107,8 +109,8 @@ def test_agrees_with_pinbal_where_no_bound_is_active():
 
 
 def test_oracle_cost_balances_or_says_none():
-    """two-link backward: -17.5 N s balances from both starts; -20 N s is infeasible from both
-    (measured: also from the -18 N s optimum, which balances), so there is no plan."""
-    balanced = oracle_cost(BalanceProblem(load_body("two_link"), push=-17.5))
+    """two-link backward: -17.5 N s balances from every start; -20 N s is infeasible from every
+    start (measured: also from the -18 N s optimum, which balances), so there is no plan."""
+    balanced = oracle_cost(BalanceProblem(load_body("two_link"), push=-17.5), starts=ALL_STARTS)
     assert balanced is not None and balanced.success and not balanced.falls
-    assert oracle_cost(BalanceProblem(load_body("two_link"), push=-20.0)) is None
+    assert oracle_cost(BalanceProblem(load_body("two_link"), push=-20.0), starts=ALL_STARTS) is None

@@ -25,7 +25,8 @@ import pinocchio as pin
 from pinbal.problem import BalanceProblem
 from pinbal.simulate import falls
 
-STARTS = ("lqr", "zeros")
+STARTS = ("lqr", "zeros")  # oracle_cost's default
+ALL_STARTS = STARTS + ("rollout",)
 IPOPT_TOL = 1e-10
 MAX_ITERATIONS = 1000
 
@@ -158,27 +159,37 @@ def max_defect(problem: BalanceProblem, xs: np.ndarray, us: np.ndarray) -> float
 
 
 def start_guess(problem: BalanceProblem, name: str):
-    """Named initial guesses (xs, us):
+    """Named initial guesses (xs, us), both finite and smooth whatever the push:
 
-    - ``lqr``: rollout of u = clip(-G x) (``euler_step``), a joint past a bound after a step put
-      back on it at rest (a fall becomes a body lying on its limits, not a blow-up);
-    - ``zeros``: x_0 given, then upright at rest, u = 0.
+    - ``lqr``: the LQR plan on the linearised model, x_{i+1} = (A - B G) x_i, u_i = -G x_i
+      (unclipped: IPOPT moves the guess inside the bounds);
+    - ``zeros``: x_0 given, then upright at rest, u = 0;
+    - ``rollout``: the clipped LQR u = clip(-G x) on the nonlinear model (``euler_step``), a joint
+      past a bound after a step put back on it at rest (a fall becomes a body lying on its limits,
+      not a blow-up). Not a default: measured here, IPOPT needs 150-520 iterations from it on
+      the four-link body (25-45 from the other two), for the same optima.
     """
     n, N = problem.body.nq, problem.horizon
     xs, us = np.zeros((N + 1, 2 * n)), np.zeros((N, n))
     xs[0] = problem.x0
     if name == "zeros":
         return xs, us
-    if name != "lqr":
-        raise ValueError(f"unknown start '{name}': use one of {STARTS}")
-    model = problem.body.model
-    data = model.createData()
+    lqr, body = problem.lqr, problem.body
+    if name == "lqr":
+        closed_loop = lqr.A - lqr.B @ lqr.gain
+        for i in range(N):
+            us[i] = -lqr.gain @ xs[i]
+            xs[i + 1] = closed_loop @ xs[i]
+        return xs, us
+    if name != "rollout":
+        raise ValueError(f"unknown start '{name}': use one of {ALL_STARTS}")
+    data = body.model.createData()
     for i in range(N):
-        us[i] = np.clip(-problem.lqr.gain @ xs[i], problem.u_lower, problem.u_upper)
-        xs[i + 1] = euler_step(model, data, problem.dt, xs[i], us[i])
+        us[i] = np.clip(-lqr.gain @ xs[i], problem.u_lower, problem.u_upper)
+        xs[i + 1] = euler_step(body.model, data, problem.dt, xs[i], us[i])
         q = xs[i + 1, :n]
-        outside = (q < problem.body.q_lower) | (q > problem.body.q_upper)
-        xs[i + 1, :n] = np.clip(q, problem.body.q_lower, problem.body.q_upper)
+        outside = (q < body.q_lower) | (q > body.q_upper)
+        xs[i + 1, :n] = np.clip(q, body.q_lower, body.q_upper)
         xs[i + 1, n:][outside] = 0.0
     return xs, us
 
