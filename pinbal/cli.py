@@ -70,11 +70,15 @@ def _human_summary(s: dict) -> str:
     angles = ", ".join(f"{j} [{lo:+.3f}, {hi:+.3f}]" for j, lo, hi in zip(s["joints"], s["q_min"], s["q_max"]))
     torques = ", ".join(f"{j} {t:.1f}" for j, t in zip(s["joints"], s["tau_peak"]))
     verdict = "FALLS" if s["falls"] else "balances"
+    stops = (f"joint stops caught it: {', '.join(s['stops_reached'])} (impulse {s['stop_impulse']:.3f} N m s)"
+             if s["stops_reached"] else "no joint stop reached")
+    plan = f", plan bound violation {s['plan_violation']:.1e} rad" if "plan_violation" in s else ""
     return (
         f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}: {verdict}, "
         f"{s['strategy']} strategy, cost {s['cost']:.4f}\n"
         f"  angles (rad): {angles}\n  peak torques (N m): {torques}"
         f"{'  (ankle saturated)' if s['ankle_saturated'] else ''}\n"
+        f"  closed loop: {stops}{plan}\n"
         f"  {s['iterations']} DDP iterations, {s['seconds']:.1f} s"
     )
 

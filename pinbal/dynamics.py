@@ -1,18 +1,17 @@
-"""Discrete-time rigid-body dynamics of a body: semi-implicit Euler on Pinocchio's ABA, with the
-joint limits as inelastic stops inside the step (``pinbal.joint_stops``).
+"""Discrete-time rigid-body dynamics of a body: semi-implicit Euler on Pinocchio's ABA.
 
-State x = (q, v), control u = tau. With a = ABA(q, v, tau), time step T and the stop projection
-v+ = P(q, v_f) (the identity when no joint reaches a limit):
+State x = (q, v), control u = tau. With a = ABA(q, v, tau) and time step T:
 
-    v_f = v + T a,    v+ = P(q, v_f),    q+ = q + T v+.
+    v+ = v + T a,    q+ = q + T v+                              (``step``: the plan's model)
 
 Derivatives by the chain rule from ``computeABADerivatives`` (da/dq, da/dv, da/dtau = M^-1):
 
-    dv_f/dx = [0 I] + T [da/dq  da/dv],    dv_f/du = T M^-1,
-    dv+ = dv_f where no joint is stopped, else JointStops.velocity_jacobians,
-    dq+/dx = [I 0] + T dv+/dx,             dq+/du = T dv+/du.
+    dv+/dx = [0 I] + T [da/dq  da/dv],   dv+/du = T M^-1,   dq+/dx = [I 0] + T dv+/dx,   dq+/du = T dv+/du.
 
-The optimizer plans on exactly the model the simulation runs: a plan never leaves the limits.
+The plan's model has no joint stops: the optimizer keeps the joint bounds as constraints
+(``pinbal.problem``). The simulation's model (``physical_step``) adds the body's physical limits,
+the inelastic stops of ``pinbal.joint_stops``: v+ = P(q, v_f) where the free step would pass a
+limit, and it reports the stops' impulses.
 """
 from __future__ import annotations
 
@@ -44,41 +43,38 @@ class Dynamics:
         return np.asarray(pin.aba(self.body.model, self._data, q, v, tau)).reshape(self.n)
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """One semi-implicit Euler step, stopped at the joint limits."""
+        """One semi-implicit Euler step of the free chain (the plan's model)."""
+        n, dt = self.n, self.dt
+        v_next = x[n:] + dt * self.acceleration(x[:n], x[n:], u)
+        return np.concatenate((x[:n] + dt * v_next, v_next))
+
+    def physical_step(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One step stopped at the joint limits, and the stops' impulses (n,; N m s, zero where
+        no stop engaged)."""
         n, dt = self.n, self.dt
         q, v = x[:n], x[n:]
         v_free = v + dt * self.acceleration(q, v, u)
         side = self.stops.crossing(q, v_free)
-        v_next = v_free
+        v_next, impulses = v_free, np.zeros(n)
         if side.any():
             minv = _symmetric(np.asarray(pin.computeMinverse(self.body.model, self._data, q)).reshape(n, n))
-            v_next, _ = self.stops.project(q, v_free, minv, side)
-        return np.concatenate((q + dt * v_next, v_next))
+            v_next, impulses = self.stops.project(q, v_free, minv, side)
+        return np.concatenate((q + dt * v_next, v_next)), impulses
 
     def jacobians(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """fx (N, 2n, 2n) and fu (N, 2n, n) at the knots xs[:N], us[:N]."""
+        """fx (N, 2n, 2n) and fu (N, 2n, n) of ``step`` at the knots xs[:N], us[:N]."""
         n, dt, model, data = self.n, self.dt, self.body.model, self._data
         count = len(us)
         da_dx = np.empty((count, n, 2 * n))
         minv = np.empty((count, n, n))
-        acceleration = np.empty((count, n))
         for i in range(count):
             pin.computeABADerivatives(model, data, xs[i, :n], xs[i, n:], us[i])
             da_dx[i, :, :n] = data.ddq_dq
             da_dx[i, :, n:] = data.ddq_dv
             minv[i] = data.Minv
-            acceleration[i] = data.ddq
-        minv = _symmetric(minv)
         dv_dx = dt * da_dx
         dv_dx[:, :, n:] += np.eye(n)
-        dv_du = dt * minv
-        v_free = xs[:count, n:] + dt * acceleration
-        for i in np.flatnonzero(np.any(self.stops.crossing(xs[:count, :n], v_free) != 0, axis=1)):
-            q = xs[i, :n]
-            v_next, side = self.stops.project(q, v_free[i], minv[i], self.stops.crossing(q, v_free[i]))
-            if side.any():
-                dv_dx[i], dv_du[i] = self.stops.velocity_jacobians(
-                    q, v_free[i], v_next, minv[i], side, dv_dx[i], dv_du[i])
+        dv_du = dt * _symmetric(minv)
         fx = np.empty((count, 2 * n, 2 * n))
         fx[:, n:] = dv_dx
         fx[:, :n] = dt * dv_dx

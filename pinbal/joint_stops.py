@@ -16,33 +16,27 @@ the chain feels it through M (a stopped knee is a rigid knee, its torque absorbe
 only pushes: a joint whose lambda would pull is released, and a joint that the projection
 drives past its limit is added, until the set is consistent.
 
-Derivatives (differentiating the KKT system of the projection, with w = v_f - v+ and
-D = d(M(q) w)/dq from RNEA at zero velocity and zero gravity):
-
-    dv+ = Pi (dv_f + M^-1 D dq) + G db,    Pi = I - G S,    db = -S dq / T.
+The stops are the body's physics, for the simulation only: a plan keeps the joint bounds with
+its own torques (they are constraints of the optimization, ``pinbal.problem``), and a closed
+loop that reaches a stop reports the impulse it took.
 """
 from __future__ import annotations
 
 from itertools import combinations
 
 import numpy as np
-import pinocchio as pin
-
 from pinbal.body import Body
 
 TOLERANCE = 1e-12  # on impulses and limit violations, against round-off
 
 
 class JointStops:
-    """The stop projection of one body and its derivatives."""
+    """The stop projection of one body."""
 
     def __init__(self, body: Body, dt: float):
         self.dt = dt
         self.lower, self.upper = body.q_lower.copy(), body.q_upper.copy()
         self.lower[0], self.upper[0] = -np.inf, np.inf  # the ankle: see the module docstring
-        self._model = pin.Model(body.model)
-        self._model.gravity.setZero()
-        self._data = self._model.createData()
 
     def crossing(self, q: np.ndarray, v_free: np.ndarray) -> np.ndarray:
         """Side of each joint's stop that the free step crosses: -1 lower, +1 upper, 0 none."""
@@ -50,14 +44,17 @@ class JointStops:
         return (q_free > self.upper).astype(int) - (q_free < self.lower)
 
     def project(self, q: np.ndarray, v_free: np.ndarray, minv: np.ndarray, side: np.ndarray):
-        """v+ and the stopped joints' sides, starting from the free step's crossing sides ``side``;
-        a joint that the projection drives past a limit joins the candidates (at most n rounds)."""
+        """v+ and the stops' impulses (n,; lambda on the stopped joints, N m s, zero elsewhere),
+        starting from the free step's crossing sides ``side``; a joint that the projection drives
+        past a limit joins the candidates (at most n rounds)."""
         candidates = side.copy()
         while True:
-            v_next, stopped = self._complementary(q, v_free, minv, candidates)
+            v_next, stopped, impulse = self._complementary(q, v_free, minv, candidates)
             joining = self.crossing(q, v_next) * (candidates == 0)
             if not joining.any():
-                return v_next, stopped
+                impulses = np.zeros(len(q))
+                impulses[stopped != 0] = impulse
+                return v_next, impulses
             candidates = candidates + joining
 
     def _complementary(self, q, v_free, minv, candidates):
@@ -73,7 +70,7 @@ class JointStops:
                 v_next, impulse = self._projection(q, v_free, minv, trial)
                 released = np.where(trial == 0, candidates, 0)
                 if np.all(trial[trial != 0] * impulse <= TOLERANCE) and not self._past(q, v_next, released).any():
-                    return v_next, trial
+                    return v_next, trial, impulse
         raise FloatingPointError("joint stops: the stops' complementarity problem has no solution")
 
     def _past(self, q, v_next, released):
@@ -90,18 +87,3 @@ class JointStops:
         minv_s = minv[:, stopped]
         impulse = np.linalg.solve(minv_s[stopped], b - v_free[stopped])
         return v_free + minv_s @ impulse, impulse
-
-    def velocity_jacobians(self, q, v_free, v_next, minv, side, dvf_dx, dvf_du):
-        """dv+/dx (n, 2n) and dv+/du (n, n) at a knot with stopped joints ``side``."""
-        n = len(q)
-        stopped = side != 0
-        minv_s = minv[:, stopped]
-        G = minv_s @ np.linalg.inv(minv_s[stopped])
-        Pi = np.eye(n)
-        Pi[:, stopped] -= G
-        D = pin.computeRNEADerivatives(self._model, self._data, q, np.zeros(n), v_free - v_next)[0]
-        r_x = dvf_dx.copy()
-        r_x[:, :n] += minv @ D
-        dv_dx = Pi @ r_x
-        dv_dx[:, :n][:, stopped] -= G / self.dt
-        return dv_dx, Pi @ dvf_du

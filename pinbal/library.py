@@ -14,9 +14,10 @@ exchanged between trajectories"):
    warm-started from each neighbour in that order, twice: from the closed-loop rollout of the
    neighbour's optimal feedback law (``policy_guess``) and from its control sequence played
    open loop (``controls_guess``, balanced neighbours only). The result replaces the start's
-   trajectory when it ranks better (not falling first, then cost, as ``optimize._rank``). Each
+   trajectory when it ranks better (``optimize.rank``: not falling first, then feasible, then cost). Each
    guess is screened for SCREEN_ITERATIONS iterations and refined (up to EXCHANGE_ITERATIONS)
-   only when the screen already ranks better. Sweeps repeat until one improves nothing (at most
+   only when the screen already ranks better. Every solve keeps the joint bounds as constraints,
+   warm-started with the neighbour's multipliers (``optimize.warm_solve``). Sweeps repeat until one improves nothing (at most
    ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
    and new falls.
 
@@ -34,12 +35,11 @@ from typing import Callable
 import numpy as np
 
 from pinbal.body import Body
-from pinbal.criterion import LIMIT_MARGIN
-from pinbal.optimize import SCREEN_ITERATIONS, best_of, ladder_solutions, policy_guess
+from pinbal.optimize import SCREEN_ITERATIONS, best_of, ladder_solutions, policy_guess, rank, warm_solve
 from pinbal.perturbation import pushed_state
-from pinbal.problem import BalanceProblem
+from pinbal.problem import BOUND_MARGIN, BalanceProblem
 from pinbal.simulate import Controller, falls
-from solvers.boxddp import Guess, Solution, solve
+from solvers.boxddp import Guess, Solution
 
 EXCHANGE_ITERATIONS = 100
 MAX_SWEEPS = 3
@@ -76,13 +76,6 @@ def grid_pushes(direction: int, step: float = 2.5, largest: float = 25.0) -> lis
     return [float(direction * step * i) for i in range(1, count + 1)]
 
 
-def rank(body: Body, solution: Solution) -> tuple[bool, float]:
-    """As ``optimize._rank``: a non-finite trajectory falls, with infinite cost."""
-    if not np.all(np.isfinite(solution.xs)):
-        return True, float("inf")
-    return falls(body, solution.xs), float(solution.cost)
-
-
 def ladder_library(
     body: Body, pushes: list[float], progress: Callable[[str], None] | None = None, **problem_options
 ) -> Library:
@@ -108,8 +101,8 @@ def random_start_states(body: Body, pushes: list[float], count: int, seed: int) 
     for _ in range(count):
         push = float(np.sign(pushes[0]) * rng.uniform(sizes.min(), sizes.max()))
         x0 = pushed_state(body, push)
-        x0[: body.nq] = np.clip(rng.normal(0.0, ANGLE_NOISE, body.nq), body.q_lower + LIMIT_MARGIN,
-                                body.q_upper - LIMIT_MARGIN)
+        x0[: body.nq] = np.clip(rng.normal(0.0, ANGLE_NOISE, body.nq), body.q_lower + BOUND_MARGIN,
+                                body.q_upper - BOUND_MARGIN)
         x0[body.nq:] += rng.normal(0.0, VELOCITY_NOISE, body.nq)
         starts.append((push, x0))
     return starts
@@ -125,7 +118,7 @@ def add_random_starts(
         nearest = library.entries[min(pushes, key=lambda p: abs(p - push))]
         problem = BalanceProblem(library.body, push, start=x0, **problem_options)
         seed_name, solution, _ = best_of(problem, nearest.solution, explore=False)
-        balanced = not rank(library.body, solution)[0]
+        balanced = not any(rank(problem, solution)[:2])
         if balanced:
             library.entries[push] = Entry(push, problem, solution, f"random start ({seed_name})", False)
         if progress is not None:
@@ -138,7 +131,6 @@ def exchange(
     progress: Callable[[str], None] | None = None,
 ) -> Library:
     """Step 3: exchange sweeps between neighbouring starts, in place; returns the library."""
-    body = library.body
     guesses = {"policy": policy_guess, "controls": controls_guess}
     for sweep in range(1, max_sweeps + 1):
         improved = 0
@@ -147,30 +139,28 @@ def exchange(
             for neighbour in starts[max(0, index - 1): index] + starts[index + 1: index + 2]:
                 for kind, make_guess in guesses.items():
                     entry, source = library.entries[push], library.entries[neighbour].solution
-                    if kind == "controls" and rank(body, source)[0]:
+                    neighbour_entry = library.entries[neighbour]
+                    if kind == "controls" and rank(neighbour_entry.problem, source)[0]:
                         continue  # a falling neighbour's controls, open loop, only fall again
-                    try:
-                        candidate = solve(entry.problem, make_guess(source), max_iterations=SCREEN_ITERATIONS)
-                        old, new = rank(body, entry.solution), rank(body, candidate)
-                        if not candidate.converged and new < old:  # a promising screen: refine it
-                            candidate = solve(entry.problem, policy_guess(candidate), max_iterations=iterations)
-                            new = rank(body, candidate)
-                    except FloatingPointError:  # the neighbour's guess diverges from this start
+                    candidate = warm_solve(entry.problem, make_guess(source), source, SCREEN_ITERATIONS)
+                    old, new = rank(entry.problem, entry.solution), rank(entry.problem, candidate)
+                    if not candidate.converged and new < old:  # a promising screen: refine it
+                        candidate = warm_solve(entry.problem, policy_guess(candidate), candidate, iterations)
+                        new = rank(entry.problem, candidate)
+                    if not np.isfinite(new[2]):  # never adopt a diverged trajectory
                         continue
-                    if not np.isfinite(new[1]):  # never adopt a diverged trajectory
-                        continue
-                    if new < old and (new[0] < old[0] or new[1] < old[1] * (1 - 1e-6)):
+                    if new < old and (new[:2] < old[:2] or new[2] < old[2] * (1 - 1e-6)):
                         library.log.append({
                             "sweep": sweep, "push": push, "neighbour": neighbour, "guess": kind,
-                            "old_cost": old[1], "new_cost": new[1], "old_falls": old[0], "new_falls": new[0],
-                            "improvement": old[1] - new[1],
+                            "old_cost": old[2], "new_cost": new[2], "old_falls": old[0], "new_falls": new[0],
+                            "old_infeasible": old[1], "new_infeasible": new[1], "improvement": old[2] - new[2],
                         })
                         library.entries[push] = Entry(push, entry.problem, candidate,
                                                       f"exchange from {neighbour:+g} ({kind})", entry.on_grid)
                         improved += 1
                         if progress is not None:
                             progress(f"sweep {sweep}: {push:+g} improved from {neighbour:+g} ({kind}): "
-                                     f"{old[1]:.4f} -> {new[1]:.4f}")
+                                     f"{old[2]:.4f} -> {new[2]:.4f}")
         library.sweeps = sweep
         if improved == 0:
             break

@@ -10,6 +10,10 @@ screens several initial guesses for SCREEN_ITERATIONS iterations and refines the
 - for every joint and both signs, a saturated torque pulse of PULSE_SECONDS followed by the LQR
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
   above fall and the step can no longer be halved.
+
+Every solve keeps the joint bounds as constraints (``solvers.augmented_lagrangian``); the
+continuation also carries the previous rung's multipliers and penalty. Candidates rank by
+``rank``: balanced before falling, feasible (bounds met to FEASIBLE rad) before not, then cost.
 """
 from __future__ import annotations
 
@@ -21,7 +25,8 @@ import numpy as np
 from pinbal.body import Body
 from pinbal.problem import BalanceProblem
 from pinbal.simulate import falls
-from solvers.boxddp import Guess, Solution, solve
+from solvers.augmented_lagrangian import solve_constrained, violation
+from solvers.boxddp import Guess, Solution
 
 GRID_STEP = 2.5  # N s
 SCREEN_ITERATIONS = 15
@@ -29,6 +34,7 @@ PULSE_SECONDS = 0.1
 MAX_ITERATIONS = 300
 MAX_HALVINGS = 3
 FALLING_ITERATIONS = 30  # iterating longer has not turned a falling candidate into a balance
+FEASIBLE = 1e-6  # rad: the largest bound violation of an accepted plan
 
 
 @dataclass(frozen=True)
@@ -68,37 +74,47 @@ def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
     return guesses
 
 
-def _screen(problem: BalanceProblem, guesses: dict[str, Guess]) -> dict[str, Solution]:
-    return {name: solve(problem, guess, max_iterations=SCREEN_ITERATIONS) for name, guess in guesses.items()}
+def warm_solve(problem: BalanceProblem, guess: Guess, start: Solution | None, iterations: int) -> Solution:
+    """The constrained solve from ``guess``, with the multipliers and penalty of ``start`` (a
+    neighbour's or an earlier solve's solution) when it has them."""
+    warm = {"multipliers": start.multipliers, "penalty": start.penalty} if getattr(start, "multipliers", None) is not None else {}
+    return solve_constrained(problem, guess, max_iterations=iterations, **warm)
 
 
-def _rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, float]:
-    """(falls, cost); a non-finite trajectory (box-DDP returns one as a non-converged Solution
-    with infinite cost) counts as falling, so it never outranks a finite one."""
-    finite = bool(np.all(np.isfinite(solution.xs)))
-    return (not finite) or falls(problem.body, solution.xs), float(solution.cost) if finite else float("inf")
+def _screen(problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None) -> dict[str, Solution]:
+    return {name: warm_solve(problem, guess, start if name == "continuation" else None, SCREEN_ITERATIONS)
+            for name, guess in guesses.items()}
+
+
+def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float]:
+    """(falls, infeasible, cost); a non-finite trajectory (box-DDP returns one as a non-converged
+    Solution with infinite cost) counts as falling, so it never outranks a finite one."""
+    if not np.all(np.isfinite(solution.xs)):
+        return True, True, float("inf")
+    infeasible = violation(problem, solution.xs, solution.us) > FEASIBLE
+    return falls(problem.body, solution.xs), bool(infeasible), float(solution.cost)
 
 
 def best_of(
     problem: BalanceProblem, previous: Solution | None, explore: bool
 ) -> tuple[str, Solution, int]:
     """Screen the continuation and the LQR guesses (and, if ``explore``, the pulses when both
-    fall), refine the cheapest to convergence. Returns the winning seed, its solution and the
+    fall), refine the best to convergence. Returns the winning seed, its solution and the
     number of solves."""
     guesses = {"lqr": lqr_guess(problem)}
     if previous is not None:
         guesses["continuation"] = policy_guess(previous)
-    screened = _screen(problem, guesses)
-    if explore and all(falls(problem.body, s.xs) for s in screened.values()):
-        screened.update(_screen(problem, pulse_seeds(problem)))
-    name = min(screened, key=lambda key: _rank(problem, screened[key]))
+    screened = _screen(problem, guesses, previous)
+    if explore and all(rank(problem, s)[0] for s in screened.values()):
+        screened.update(_screen(problem, pulse_seeds(problem), None))
+    name = min(screened, key=lambda key: rank(problem, screened[key]))
     best = screened[name]
-    if falls(problem.body, best.xs):
+    if rank(problem, best)[0]:
         # the caller halves the step instead; a last resort gets a few more iterations only
         if explore and not best.converged:
-            best = solve(problem, policy_guess(best), max_iterations=FALLING_ITERATIONS)
+            best = warm_solve(problem, policy_guess(best), best, FALLING_ITERATIONS)
     elif not best.converged:
-        best = solve(problem, policy_guess(best), max_iterations=MAX_ITERATIONS)
+        best = warm_solve(problem, policy_guess(best), best, MAX_ITERATIONS)
     return name, best, len(screened) + 1
 
 
@@ -131,7 +147,7 @@ def ladder_solutions(
         solves += count
         if progress is not None:
             progress(f"{rung:+.3f} N s: cost {solution.cost:.4f} from {seed}")
-        solution_falls = _rank(problem, solution)[0]  # a non-finite trajectory falls
+        solution_falls = rank(problem, solution)[0]  # a non-finite trajectory falls
         if solution_falls and can_halve:
             halvings += 1
             pending.insert(0, rung)

@@ -1,6 +1,15 @@
-"""The balance problem for box-DDP: a body just after a push, the paper's criterion over a finite
-horizon, and the LQR value x'Px of the same criterion as the terminal cost (the paper's criterion
-is over an unbounded time; the terminal value stands for the tail)."""
+"""The balance problem for the constrained box-DDP: a body just after a push, the paper's
+criterion over a finite horizon, the LQR value x'Px of the same criterion as the terminal cost
+(the paper's criterion is over an unbounded time; the terminal value stands for the tail), and
+the paper's state bounds as constraints.
+
+Constraints (``solvers.augmented_lagrangian``), at the knots i = 1..N (x_0 is given):
+
+    q_i - (q_upper - m) <= 0,    (q_lower + m) - q_i <= 0,
+
+every joint's URDF bounds, the ankle's included, tightened by BOUND_MARGIN = m so that a plan
+that meets them to the solver's tolerance (1e-7 rad) never touches the simulation's stops.
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -13,10 +22,11 @@ from pinbal.perturbation import pushed_state
 from solvers.boxddp import Derivatives
 
 DEFAULT_HORIZON = 4.0  # seconds
+BOUND_MARGIN = 1e-6  # rad
 
 
 class BalanceProblem:
-    """Implements solvers.boxddp.Problem for a pushed body."""
+    """Implements solvers.boxddp.Problem, with constraints, for a pushed body."""
 
     def __init__(
         self,
@@ -37,15 +47,15 @@ class BalanceProblem:
         self.push = float(push)
         self.dt = dt
         self.dynamics = Dynamics(body, dt)
-        self.criterion = Criterion(
-            dt=dt, q_lower=body.q_lower, q_upper=body.q_upper, angle_weight=angle_weight,
-            velocity_weight=velocity_weight, torque_weight=torque_weight,
-        )
+        self.criterion = Criterion(dt=dt, joints=body.nq, angle_weight=angle_weight,
+                                   velocity_weight=velocity_weight, torque_weight=torque_weight)
         self.lqr = upright_lqr(self.dynamics, self.criterion)
         self.x0 = pushed_state(body, push) if start is None else np.array(start, dtype=float)
         self.horizon = int(round(horizon / dt))
         self.u_lower = -body.tau_limit
         self.u_upper = body.tau_limit
+        self.q_lower = body.q_lower + BOUND_MARGIN
+        self.q_upper = body.q_upper - BOUND_MARGIN
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         return self.dynamics.step(x, u)
@@ -54,12 +64,8 @@ class BalanceProblem:
         return float(x @ self.lqr.P @ x)
 
     def cost(self, xs: np.ndarray, us: np.ndarray) -> float:
-        """Optimised cost: running criterion with the soft joint limits, plus the terminal value."""
+        """The paper's criterion plus the terminal value."""
         return float(np.sum(self.criterion.running_cost(xs[:-1], us))) + self.terminal_cost(xs[-1])
-
-    def paper_cost(self, xs: np.ndarray, us: np.ndarray) -> float:
-        """The paper's criterion (no joint-limit term) plus the terminal value."""
-        return float(np.sum(self.criterion.paper_cost(xs[:-1], us))) + self.terminal_cost(xs[-1])
 
     def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
         fx, fu = self.dynamics.jacobians(xs[:-1], us)
@@ -69,3 +75,17 @@ class BalanceProblem:
             fx=fx, fu=fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=None,
             terminal_lx=2.0 * P @ xs[-1], terminal_lxx=2.0 * P,
         )
+
+    def constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf)."""
+        q = xs[:, : self.body.nq]
+        c = np.concatenate((q - self.q_upper, self.q_lower - q), axis=1)
+        c[0] = -np.inf
+        return c
+
+    def constraint_jacobians(self, xs: np.ndarray, us: np.ndarray):
+        """cx (N+1, 2n, 2n) = [[I 0], [-I 0]] at every knot; the bounds have no control terms."""
+        n = self.body.nq
+        cx = np.zeros((2 * n, 2 * n))
+        cx[:n, :n], cx[n:, :n] = np.eye(n), -np.eye(n)
+        return np.broadcast_to(cx, (len(xs), 2 * n, 2 * n)), None

@@ -36,9 +36,10 @@ from pinbal.body import load_body
 from pinbal.errors import Terminated
 from pinbal.library import RANDOM_STARTS, Entry, Library, LibraryPolicy, build_library, grid_pushes
 from pinbal.problem import BalanceProblem
+from pinbal.results import summarise, without_stops
 from pinbal.run import atomic_write, remove_partial_files, write_json
 from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
-from pinbal.strategy import strategy_of
+from solvers.augmented_lagrangian import violation
 from solvers.boxddp import Solution
 
 BODIES = ("one_link", "two_link", "four_link")
@@ -57,35 +58,6 @@ def task_dir(out: Path, body: str, foot: float, direction: int) -> Path:
 
 def _push_name(push: float) -> str:
     return f"{push:+07.3f}"
-
-
-def summarise(problem: BalanceProblem, controller: str, sim, extra: dict) -> dict:
-    """The fields of ``pinbal.run.run_push``'s summary; a closed loop that diverges to a non-finite
-    state counts as falling (``pinbal.simulate.falls`` alone would call NaN upright)."""
-    body = problem.body
-    return {
-        "body": body.source, "push": float(problem.push), "foot_scale": body.foot_scale,
-        "controller": controller, "cost": problem.paper_cost(sim.xs, sim.us),
-        "falls": bool(sim.falls or not np.all(np.isfinite(sim.xs))), "ankle_saturated": sim.ankle_saturated,
-        "strategy": strategy_of(body.joint_names, sim.q, problem.push),
-        "joints": list(body.joint_names), "q_min": sim.q.min(axis=0).tolist(),
-        "q_max": sim.q.max(axis=0).tolist(), "tau_peak": np.abs(sim.us).max(axis=0).tolist(),
-        "tau0": sim.us[0].tolist(), "first_motion": _first_motion(sim.q),
-        "horizon": problem.horizon * problem.dt,
-        "velocity_weight": problem.criterion.velocity_weight, **extra,
-    }
-
-
-FIRST_MOTION = 0.01  # rad
-
-
-def _first_motion(q: np.ndarray) -> list[int]:
-    """Per joint, the sign of its first excursion beyond FIRST_MOTION rad (0: never)."""
-    signs = []
-    for column in q.T:
-        beyond = np.flatnonzero(np.abs(column) > FIRST_MOTION)
-        signs.append(int(np.sign(column[beyond[0]])) if len(beyond) else 0)
-    return signs
 
 
 # ---------------------------------------------------------------- cache
@@ -181,9 +153,10 @@ def run_task(
                     save_library(folder, library)
                 entry = library.entries[push]
                 solution = entry.solution
-                open_loop = problem.paper_cost(solution.xs, solution.us)
+                open_loop = problem.cost(solution.xs, solution.us)
                 extra = {"seed": entry.seed, "optimized_cost": float(solution.cost), "open_loop_cost": open_loop,
-                         "open_loop_falls": falls(body, solution.xs)}
+                         "open_loop_falls": falls(body, solution.xs),
+                         "plan_violation": violation(problem, solution.xs, solution.us)}
                 if controller == "ddp":
                     law = feedback_controller(solution.xs, solution.us, solution.K)
                 elif controller == "library":
@@ -195,6 +168,7 @@ def run_task(
             if controller.startswith("library"):
                 summary["library_trajectories"] = law.trajectories
                 summary["distinct_knots_used"] = len(set(law.chosen))
+            summary.update(without_stops(problem, law, sim))
             _write_summary(path, summary, sim)
             rows.append(summary)
             computed.append(path.name)
@@ -211,7 +185,8 @@ def _run_task_star(arguments):
 
 # ---------------------------------------------------------------- outputs
 CSV_FIELDS = ("body", "foot_scale", "push", "controller", "falls", "ankle_saturated", "strategy", "cost",
-              "open_loop_cost", "optimized_cost", "seed")
+              "stop_impulse", "stops_reached", "falls_without_stops", "open_loop_cost", "optimized_cost",
+              "plan_violation", "seed")
 
 
 def rows_to_csv(rows: list[dict]) -> str:
@@ -221,7 +196,7 @@ def rows_to_csv(rows: list[dict]) -> str:
     writer = csv.writer(stream)
     writer.writerow(header)
     for row in rows:
-        values = [row.get(k, "") for k in CSV_FIELDS]
+        values = [" ".join(v) if isinstance(v, list) else v for v in (row.get(k, "") for k in CSV_FIELDS)]
         values += [row[k][i] for k in ("q_min", "q_max", "tau_peak") for i in range(len(joints))]
         writer.writerow(values)
     return stream.getvalue()

@@ -19,8 +19,9 @@ from pinbal.body import Body
 from pinbal.optimize import solve_push
 from pinbal.perturbation import check_push
 from pinbal.problem import BalanceProblem
+from pinbal.results import summarise, without_stops
 from pinbal.simulate import Simulation, feedback_controller, linear_controller, simulate
-from pinbal.strategy import strategy_of
+from solvers.augmented_lagrangian import violation
 
 CONTROLLERS = ("ddp", "lqr")
 
@@ -47,7 +48,8 @@ def run_push(
         gains, iterations = solution.K, solution.iterations
         law = feedback_controller(solution.xs, solution.us, solution.K)
         extra = {"seed": optimum.seed, "solves": optimum.solves, "converged": solution.converged,
-                 "solver_reason": solution.reason, "optimized_cost": solution.cost}
+                 "solver_reason": solution.reason, "optimized_cost": solution.cost,
+                 "plan_violation": violation(problem, solution.xs, solution.us)}
     elif controller == "lqr":
         problem = BalanceProblem(body, push, **problem_options)
         gains = np.broadcast_to(-problem.lqr.gain, (problem.horizon, body.nq, 2 * body.nq))
@@ -55,26 +57,9 @@ def run_push(
     else:
         raise ValueError(f"controller must be one of {CONTROLLERS}")
     sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
-    summary = {
-        "body": body.source,
-        "push": float(push),
-        "foot_scale": body.foot_scale,
-        "controller": controller,
-        "cost": problem.paper_cost(sim.xs, sim.us),
-        "falls": sim.falls,
-        "ankle_saturated": sim.ankle_saturated,
-        "strategy": strategy_of(body.joint_names, sim.q, push),
-        "joints": list(body.joint_names),
-        "q_min": sim.q.min(axis=0).tolist(),
-        "q_max": sim.q.max(axis=0).tolist(),
-        "tau_peak": np.abs(sim.us).max(axis=0).tolist(),
-        "tau0": sim.us[0].tolist(),
-        "iterations": int(iterations),
-        "seconds": time.perf_counter() - started,
-        "horizon": problem.horizon * problem.dt,
-        "velocity_weight": problem.criterion.velocity_weight,
-        **extra,
-    }
+    extra.update(iterations=int(iterations), seconds=time.perf_counter() - started)
+    summary = summarise(problem, controller, sim, extra)
+    summary.update(without_stops(problem, law, sim))
     return Run(problem, controller, sim, np.asarray(gains), summary)
 
 

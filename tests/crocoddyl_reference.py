@@ -1,16 +1,15 @@
 """pinbal's balance problem rebuilt in Crocoddyl: the reference for tests and the benchmark.
 
-Same model (Pinocchio ABA, DifferentialActionModelFreeFwdDynamics, ActuationModelFull) but for
-pinbal's joint stops (Crocoddyl has none: compare where no stop engages), same integrator
+Same model (Pinocchio ABA, DifferentialActionModelFreeFwdDynamics, ActuationModelFull; pinbal's
+plan model has no joint stops either: they belong to its simulation), same integrator
 (IntegratedActionModelEuler: dx = (dt v + dt^2 a, dt a), q+ = q + dt v + dt^2 a, which is pinbal's semi-implicit q+ = q + dt (v + dt a) up to rounding), same cost, same torque box.
+pinbal's state bounds are constraints, which Crocoddyl's BoxFDDP lacks: compare where none is active.
 
 Cost, term by term. Crocoddyl's running cost is dt * weight * activation(residual), with the
 quadratic activations 0.5 r'Wr; pinbal's L has no 1/2 and already contains dt, so:
 
 - state    dt (wq |q|^2 + wv |v|^2): ResidualModelState, ActivationModelWeightedQuad(2 [wq.., wv..])
 - torque   dt wt |u|^2:              ResidualModelControl, ActivationModelWeightedQuad(2 wt)
-- limits   dt wl |violation|^2:      ResidualModelState, ActivationModelQuadraticBarrier (bounds
-                                     at the soft limits on q, infinite on v), weight 2 wl
 - terminal x'Px (P full, the DARE value): the terminal Euler model does not scale by dt;
   P = C'C (Cholesky), a residual r = C x with ActivationModelQuad (0.5 |r|^2) and weight 2.
 
@@ -65,16 +64,6 @@ def _costs(problem: BalanceProblem, state, nu: int) -> crocoddyl.CostModelSum:
             crocoddyl.ResidualModelControl(state, nu),
         ),
         1.0,
-    )
-    bounds = crocoddyl.ActivationBounds(
-        np.concatenate((c.soft_lower, np.full(n, -np.inf))), np.concatenate((c.soft_upper, np.full(n, np.inf))), 1.0
-    )
-    costs.addCost(
-        "joint_limits",
-        crocoddyl.CostModelResidual(
-            state, crocoddyl.ActivationModelQuadraticBarrier(bounds), crocoddyl.ResidualModelState(state, xref, nu)
-        ),
-        2.0 * c.limit_weight,
     )
     return costs
 

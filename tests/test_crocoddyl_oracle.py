@@ -22,40 +22,31 @@ def two_link_10():
 @pytest.mark.parametrize("name", ["one_link", "two_link", "four_link"])
 def test_one_crocoddyl_step_is_pinbals_step(name):
     """IntegratedActionModelEuler is the same semi-implicit Euler: v+ = v + dt a, q+ = q + dt v+,
-    wherever no joint stop engages (Crocoddyl has no stops)."""
+    (pinbal's plan model, without the simulation's joint stops)."""
     problem = BalanceProblem(load_body(name), push=5.0)
     model = crocoddyl_reference.build(problem).running
     data = model.createData()
     rng = np.random.default_rng(1)
-    n, compared = problem.body.nq, 0
+    n = problem.body.nq
     for _ in range(100):
         x = np.concatenate((rng.uniform(problem.body.q_lower, problem.body.q_upper), rng.normal(0.0, 3.0, n)))
         u = rng.uniform(problem.u_lower, problem.u_upper)
-        x_next = problem.step(x, u)
-        if np.any(np.isclose(x_next[:n], problem.body.q_lower, rtol=0, atol=1e-12)
-                  | np.isclose(x_next[:n], problem.body.q_upper, rtol=0, atol=1e-12)):
-            continue  # a stop engaged
         model.calc(data, x, u)
-        np.testing.assert_allclose(data.xnext, x_next, rtol=0, atol=1e-12)
-        compared += 1
-    assert compared >= 30
+        np.testing.assert_allclose(data.xnext, problem.step(x, u), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", ["two_link", "four_link"])
-def test_crocoddyl_cost_is_pinbals_cost_limits_included(name):
-    """On trajectories far outside the joint limits (the penalty active) and inside them."""
+def test_crocoddyl_cost_is_pinbals_cost(name):
+    """On a rollout and on wild trajectories far outside the joint limits (the bounds are
+    constraints of pinbal's problem, not cost terms, and Crocoddyl has none)."""
     problem = BalanceProblem(load_body(name), push=10.0)
     shooting = crocoddyl_reference.build(problem).shooting
     rng = np.random.default_rng(2)
     n, steps = problem.body.nq, problem.horizon
     xs, us = rollout(problem, lqr_guess(problem))
-    assert problem.criterion.running_cost(xs[:-1], us).sum() == pytest.approx(
-        problem.criterion.paper_cost(xs[:-1], us).sum(), rel=1e-15)  # inside the limits here
     wild_xs = np.concatenate((rng.normal(0.0, 2.0, (steps + 1, n)), rng.normal(0.0, 5.0, (steps + 1, n))), axis=1)
     wild_us = rng.uniform(problem.u_lower, problem.u_upper, (steps, n))
     wild_xs[0] = problem.x0  # the shooting problem's x0; intermediate states are free (gaps)
-    wild_penalty = problem.cost(wild_xs, wild_us) - problem.paper_cost(wild_xs, wild_us)
-    assert wild_penalty > 1.0
     for trajectory in ((xs, us), (wild_xs, wild_us)):
         pinbal = problem.cost(*trajectory)
         assert shooting.calc(list(trajectory[0]), list(trajectory[1])) == pytest.approx(pinbal, rel=1e-12)
@@ -64,23 +55,19 @@ def test_crocoddyl_cost_is_pinbals_cost_limits_included(name):
 def test_crocoddyl_derivatives_are_pinbals(two_link_10):
     problem, reference = two_link_10
     xs, us = rollout(problem, lqr_guess(problem))
-    xs = xs + np.random.default_rng(3).normal(0.0, 0.5, xs.shape)  # some knots beyond the limits
+    xs = xs + np.random.default_rng(3).normal(0.0, 0.5, xs.shape)
     d = problem.derivatives(xs, us)
     model, data = reference.running, reference.running.createData()
-    free = 0
     for i in range(0, problem.horizon, 7):
         model.calc(data, xs[i], us[i])
         model.calcDiff(data, xs[i], us[i])
-        if np.allclose(data.xnext, problem.step(xs[i], us[i]), rtol=0, atol=1e-12):  # no stop engaged
-            np.testing.assert_allclose(data.Fx, d.fx[i], rtol=1e-10, atol=1e-12)
-            np.testing.assert_allclose(data.Fu, d.fu[i], rtol=1e-10, atol=1e-14)
-            free += 1
+        np.testing.assert_allclose(data.Fx, d.fx[i], rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(data.Fu, d.fu[i], rtol=1e-10, atol=1e-14)
         np.testing.assert_allclose(data.Lx, d.lx[i], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(data.Lu, d.lu[i], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(data.Lxx, d.lxx[i], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(data.Luu, d.luu[i], rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(data.Lxu, 0.0, atol=0)
-    assert free >= 10
     terminal, terminal_data = reference.terminal, reference.terminal.createData()
     terminal.calc(terminal_data, xs[-1])
     terminal.calcDiff(terminal_data, xs[-1])

@@ -118,8 +118,7 @@ def test_thresholds_and_strategies_do_not_depend_on_the_horizon(quick_forward, t
 def test_a_diverged_trajectory_ranks_as_falling():
     import numpy as np
 
-    from pinbal.library import rank
-    from pinbal.optimize import _rank
+    from pinbal.optimize import rank
 
     body = load_body("two_link")
     problem = BalanceProblem(body, 5.0)
@@ -127,5 +126,5 @@ def test_a_diverged_trajectory_ranks_as_falling():
     bad = solve(problem, lqr_guess(problem), max_iterations=5)
     bad.xs = bad.xs.copy()
     bad.xs[200:] = np.nan
-    assert _rank(problem, bad) == (True, float("inf")) == rank(body, bad)
-    assert _rank(problem, good) < _rank(problem, bad)
+    assert rank(problem, bad) == (True, True, float("inf"))
+    assert rank(problem, good) < rank(problem, bad)

@@ -162,7 +162,8 @@ def test_a_non_converged_solve_is_a_warning_not_an_error(monkeypatch):
     summary = {"body": "two_link", "controller": "ddp", "push": 5.0, "foot_scale": 1.0, "falls": False,
                "strategy": "ankle", "cost": 1.0, "joints": ["ankle", "hip"], "q_min": [0, 0], "q_max": [0, 0],
                "tau_peak": [1, 1], "ankle_saturated": False, "iterations": 300, "seconds": 1.0,
-               "converged": False, "solver_reason": "iteration limit"}
+               "converged": False, "solver_reason": "iteration limit",
+               "stop_impulse": 0.0, "stops_reached": []}
     monkeypatch.setattr(cli, "run_push", lambda *a, **k: SimpleNamespace(summary=summary))
     result = CliRunner().invoke(cli.cli, ["solve", "--quiet"])  # click >= 8.2: stderr kept apart
     assert result.exit_code == 0, result.output
