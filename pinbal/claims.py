@@ -13,12 +13,10 @@ threshold is tuned to match the paper.
 """
 from __future__ import annotations
 
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from pinbal.body import load_body
 from pinbal.run import atomic_write, write_json
 
 TOLERANCE = 1e-6
@@ -88,27 +86,11 @@ def _peak(row, joint):
     return max(abs(row["q_min"][i]), abs(row["q_max"][i]))
 
 
-@lru_cache(maxsize=None)
-def _limits(body: str) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
-    loaded = load_body(body)
-    return loaded.joint_names, loaded.q_lower, loaded.q_upper
-
-
-def stops_reached(row) -> list[str]:
-    """The joints above the ankle that reach a URDF limit (a hard stop) in a row's closed loop."""
-    names, lower, upper = _limits(row["body"])
-    reached = []
-    for j in range(1, len(names)):
-        if row["q_min"][j] <= lower[j] + 1e-9:
-            reached.append(f"{names[j]} {lower[j]:g}")
-        if row["q_max"][j] >= upper[j] - 1e-9:
-            reached.append(f"{names[j]} {upper[j]:+g}")
-    return reached
-
-
 def _stops_text(rows) -> str:
-    parts = [f"{r['push']:+g}: {', '.join(stops_reached(r))}" for r in rows if stops_reached(r)]
-    return "; ".join(parts) if parts else "no joint reaches a stop"
+    """The closed loops that a joint stop caught (``stops_reached``, ``stop_impulse`` of the row)."""
+    parts = [f"{r['push']:+g}: {', '.join(r['stops_reached'])} ({r['stop_impulse']:.3g} N m s)"
+             for r in rows if r["stops_reached"]]
+    return "; ".join(parts) if parts else "no closed loop reaches a stop"
 
 
 def _growth_text(rows, peaks) -> str:
@@ -224,8 +206,8 @@ def evaluate(results: list[dict]) -> list[dict]:
         ok = fl == 20.0 and ok_ddp
         note = ""
         if fl != 20.0:
-            note = (f"the LQR falls one grid step earlier ({_fmt(fl)}): the paper's LQR discretisation and the "
-                    "simulation's hard joint stops are not given; not tuned")
+            note = (f"the LQR falls one grid step earlier ({_fmt(fl)}): the paper's LQR discretisation and how "
+                    "its simulation treats the joint limits are not given; not tuned")
         return _claim("C9", "LQR falls at 20; the optimized controller handles 25 forward",
                       f"LQR falls at {_fmt(fl)}; ddp handles {_fmt(hd)} (falls at {_fmt(fd)})", ok, note)
     need("C9", "LQR falls at 20; ddp to 25", "two_link", 1.0, c9)
@@ -276,10 +258,10 @@ def evaluate(results: list[dict]) -> list[dict]:
         rows = data.select("four_link", 1.0, "ddp", 1) + data.select("four_link", 1.0, "ddp", -1)
         large = [r for r in rows if abs(r["push"]) >= 20.0]
         note = "" if ok else (
-            "joint stops reached at the largest pushes (closed loop): " + _stops_text(large)
-            + ". The paper does not say how its state bounds act (here: inelastic stops, soft limits 0.001 rad "
-            "inside) nor what failed beyond 22.5; a larger push may balance or fall on such details, or the "
-            "ladder and exchange may miss a balance (a local minimum). Not tuned")
+            "the plans keep the state bounds as constraints (no stop impulse); closed loops at the largest "
+            "pushes that reach a stop: " + _stops_text(large)
+            + ". The paper does not say what failed beyond 22.5; a push the optimum handles beyond the paper's "
+            "is reported as measured. Not tuned")
         return _claim("C14", "largest pushes handled: 22.5 forward and 22.5 backward",
                       f"ddp handles {_fmt(hf)} forward, {_fmt(hb)} backward (grid to 25)", ok, note)
     need("C14", "four-link largest pushes", "four_link", 1.0, c14)
@@ -326,9 +308,8 @@ def evaluate(results: list[dict]) -> list[dict]:
         note = "" if ok else (
             ("" if t == 10.0 else f"the first non-ankle strategy is at {_fmt(t)}. ")
             + ("" if (hb or 0) < (hf or 0) else "backward the hip strategy balances up to "
-               f"{_fmt(hb)}, forward only to {_fmt(hf)}; the balanced backward hip-strategy runs reach these stops: "
-               + _stops_text(backward) + " (a stop carries torque for free; how the paper's 0.1 rad hip bound acts "
-               "is not given). Not tuned"))
+               f"{_fmt(hb)}, forward only to {_fmt(hf)}, keeping the 0.1 rad hip bound as a constraint (closed "
+               "loops that reach a stop: " + _stops_text(backward) + "). Not tuned"))
         return _claim("C17", "half foot: hip strategy from 10; not effective backward",
                       f"transition {_fmt(t)}; handles {_fmt(hf)} forward, {_fmt(hb)} backward", ok, note)
     need("C17", "four-link half foot", "four_link", 0.5, c17)
@@ -341,10 +322,8 @@ def evaluate(results: list[dict]) -> list[dict]:
         squats = [f"{r['push']:+g}" for r in fallen if r["strategy"] == "squat"]
         note = "" if ok else (
             f"the best trajectories found from {_fmt(abs(fallen[0]['push']) if fallen else None)} N s on fall "
-            f"(squat-labelled: {', '.join(squats) or 'none'}; they fold the hip onto its -1.5 rad stop and tip over, "
-            "or stay folded past the 4 s horizon). Searched: the ladder with step halving, saturated pulses on every "
-            "joint, random starts, exchange from neighbours' policies and controls; no balance found. A local "
-            "minimum or a model detail the paper does not give. Not tuned")
+            f"(squat-labelled: {', '.join(squats) or 'none'}). Searched: the ladder with step halving, saturated "
+            "pulses on every joint, random starts, exchange from neighbours' policies and controls. Not tuned")
         return _claim("C18", "half foot: the largest forward push (15) shows a squat",
                       f"largest balanced {abs(last['push']):g} labelled {last['strategy']}" if last else "none balanced", ok,
                       note)
@@ -384,7 +363,7 @@ def evaluate(results: list[dict]) -> list[dict]:
         number = int(claim["id"][1:])
         if not claim["agrees"] and not claim["note"] and 13 <= number <= 19:
             foot = 1.0 if number <= 16 else 0.5
-            claim["note"] = ("joint stops reached (closed loop): "
+            claim["note"] = ("closed loops that reach a joint stop: "
                              + _stops_text(data.select("four_link", foot, "ddp", 1) + data.select("four_link", foot, "ddp", -1)))
         if not claim["agrees"] and not claim["note"]:
             claim["note"] = ("disagrees; cause not established by this run (candidates: the grid step, a local "
@@ -392,11 +371,38 @@ def evaluate(results: list[dict]) -> list[dict]:
     return claims
 
 
+def headline(claims: list[dict]) -> str:
+    """"A agree, D disagree, M not measured of 21"."""
+    unmeasured = sum(c["measured"] == "not measured" for c in claims)
+    agree = sum(c["agrees"] for c in claims)
+    return f"{agree} agree, {len(claims) - agree - unmeasured} disagree, {unmeasured} not measured of {len(claims)} claims."
+
+
+def _stops_table(results: list[dict]) -> list[str]:
+    """Every closed loop that a joint stop caught, and whether the same controller falls without
+    the stops (then the stop saved it)."""
+    lines = ["", "## Joint stops in the closed loops", "",
+             "Plans keep the joint bounds as constraints, so a plan's own closed loop (`ddp`) never needs a "
+             "stop. The stops are the body's physics in the simulation; these closed loops reached one. "
+             "`falls without stops`: the same controller on the model without stops.", "",
+             "| body | foot | push | controller | stops reached | stop impulse (N m s) | falls | falls without stops |",
+             "|---|---|---|---|---|---|---|---|"]
+    rows = [r for result in results for r in result["rows"] if r.get("stops_reached")]
+    for r in sorted(rows, key=lambda r: (r["body"], -r["foot_scale"], r["controller"], r["push"])):
+        lines.append(f"| {r['body']} | {r['foot_scale']:g} | {r['push']:+g} | {r['controller']} | "
+                     f"{', '.join(r['stops_reached'])} | {r['stop_impulse']:.4g} | {r['falls']} | "
+                     f"{r.get('falls_without_stops', '')} |")
+    saved = [f"{r['body']} foot {r['foot_scale']:g} {r['push']:+g}" for r in rows
+             if r["controller"] == "lqr" and not r["falls"] and r.get("falls_without_stops")]
+    lines += ["", "LQR results that a stop saved (balanced with the stops, falls without): "
+              + (", ".join(saved) if saved else "none") + "."]
+    return lines
+
+
 def write_claims(out: Path, results: list[dict]) -> list[dict]:
     claims = evaluate(results)
     write_json(Path(out) / "claims.json", {"claims": claims})
-    agree = sum(c["agrees"] for c in claims)
-    lines = ["# Claims report", "", f"{agree} of {len(claims)} claims agree.", "",
+    lines = ["# Claims report", "", headline(claims), "",
              "| id | paper | measured | agrees | note |", "|---|---|---|---|---|"]
     for c in claims:
         cells = [c["id"], c["paper"], c["measured"], "yes" if c["agrees"] else "no", c["note"]]
@@ -428,6 +434,7 @@ def write_claims(out: Path, results: list[dict]) -> list[dict]:
             lines.append(f"| {result['body']} | {result['foot']:g} | {'fwd' if result['direction'] > 0 else 'bwd'} | "
                          f"{policy} | {len(rows)} | {sum(not r['falls'] for r in rows)} | {np.median(ratios):.3f} | "
                          f"{max(ratios):.3g} |")
+    lines += _stops_table(results)
     text = "\n".join(lines) + "\n"
     atomic_write(Path(out) / "claims.md", lambda tmp: tmp.write_text(text))
     return claims

@@ -130,17 +130,20 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
     if jobs is not None and jobs < 1:
         click.echo("pinbal: error: --jobs must be at least 1", err=True)
         sys.exit(2)
+    from pinbal.claims import headline
+
     report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies)
-    agree = sum(c["agrees"] for c in report["claims"])
     for result in report["results"]:
         for controller in ("ddp", "lqr"):
             rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: abs(r["push"]))
             fall = next((r["push"] for r in rows if r["falls"]), None)
             sat = next((r["push"] for r in rows if r["ankle_saturated"]), None)
             labels = " ".join(f"{abs(r['push']):g}:{'F' if r['falls'] else r['strategy'][0]}" for r in rows)
+            caught = " ".join(f"{abs(r['push']):g}" for r in rows if r["stops_reached"])
             click.echo(f"{result['body']} foot {result['foot']:g} {'fwd' if result['direction'] > 0 else 'bwd'} "
-                       f"{controller}: saturates {sat}, falls {fall}; {labels}")
-    click.echo(f"claims: {agree} of {len(report['claims'])} agree; exchange improvements: "
+                       f"{controller}: saturates {sat}, falls {fall}; {labels}"
+                       + (f"; caught by a joint stop at {caught}" if caught else ""))
+    click.echo(f"claims: {headline(report['claims'])} Exchange improvements: "
                f"{sum(len(r['log']['improvements']) for r in report['results'])}; "
                f"{report['timing']['seconds']:.0f} s; written to {out_dir}")
 

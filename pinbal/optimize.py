@@ -145,9 +145,11 @@ def ladder_solutions(
         can_halve = previous is not None and not previous_falls and halvings < MAX_HALVINGS
         seed, solution, count = best_of(problem, previous, explore=not can_halve)
         solves += count
+        solution_falls, infeasible, _ = rank(problem, solution)  # a non-finite trajectory falls
         if progress is not None:
-            progress(f"{rung:+.3f} N s: cost {solution.cost:.4f} from {seed}")
-        solution_falls = rank(problem, solution)[0]  # a non-finite trajectory falls
+            verdict = "falls" if solution_falls else "balances" + (" (bounds not met)" if infeasible else "")
+            progress(f"{rung:+.3f} N s: {verdict}, plan cost {solution.cost:.4f} from the {seed} guess"
+                     + (f"; halving the step to {0.5 * (previous_push + rung):+.3f} N s" if solution_falls and can_halve else ""))
         if solution_falls and can_halve:
             halvings += 1
             pending.insert(0, rung)

@@ -93,6 +93,7 @@ def violation(problem: Problem, xs: np.ndarray, us: np.ndarray) -> float:
     return float(np.max(np.maximum(np.where(np.isfinite(c), c, 0.0), 0.0), initial=0.0))
 
 
+@np.errstate(over="ignore", invalid="ignore")  # trial rollouts may diverge: box-DDP rejects them
 def solve_constrained(
     problem: Problem, guess: Guess | None = None, multipliers: np.ndarray | None = None,
     penalty: float = PENALTY_START, tolerance: float = 1e-7, max_iterations: int = 300,
@@ -110,8 +111,7 @@ def solve_constrained(
                                         np.zeros((problem.horizon, len(problem.u_lower)))).shape
             multipliers = np.zeros(shape)
         augmented = _Augmented(problem, multipliers, penalty)
-        with np.errstate(over="ignore", invalid="ignore"):  # trial rollouts may diverge; box-DDP rejects them
-            solution = solve(augmented, guess, max_iterations=max(1, max_iterations - total), tolerance=inner_tolerance)
+        solution = solve(augmented, guess, max_iterations=max(1, max_iterations - total), tolerance=inner_tolerance)
         total += solution.iterations
         if not np.all(np.isfinite(solution.xs)):
             reason = solution.reason
