@@ -1,9 +1,13 @@
-"""Box-constrained differential dynamic programming (Tassa, Mansard & Todorov 2014).
+"""Box-constrained differential dynamic programming (Tassa, Mansard & Todorov 2014) with multiple
+shooting (Crocoddyl's FDDP, Mastalli et al. 2020).
 
-For x_{i+1} = f(x_i, u_i), cost J = sum_i l(x_i, u_i) + l_N(x_N), u_lower <= u_i <= u_upper.
-Backward pass, from V_N = l_N:
+For x_{i+1} = f(x_i, u_i), cost J = sum_i l(x_i, u_i) + l_N(x_N), u_lower <= u_i <= u_upper. The
+iterate is a state trajectory xs (xs_0 = x0) and controls us; it need not be a rollout: its gaps
+d_i = f(x_i, u_i) - x_{i+1} are zero for a rollout, and otherwise closed over the iterations.
+Backward pass, from V_N = l_N, about the model dx_{i+1} = fx dx_i + fu du_i + d_i:
 
-    Qx  = lx + fx' Vx          Qu  = lu + fu' Vx
+    Vx' = Vx_{i+1} + Vxx_{i+1} d_i   (the value gradient where knot i's dynamics lands)
+    Qx  = lx + fx' Vx'         Qu  = lu + fu' Vx'
     Qxx = lxx + fx' Vxx fx     Quu = luu + fu' Vxx fu     Qux = lux + fu' Vxx fx
 
 k = argmin 0.5 k'(Quu + mu I)k + Qu'k over the box u_lower - u_i <= k <= u_upper - u_i (proxsuite,
@@ -13,14 +17,26 @@ zero on the clamped ones; full value update
     Vx  = Qx + K'Quu k + K'Qu + Qux'k
     Vxx = Qxx + K'Quu K + K'Qux + Qux'K.
 
-Forward pass: u_i = clip(u_i + alpha k_i + K_i (x_i - xbar_i)), a backtracking line search on
-alpha accepting when the actual reduction is at least ACCEPT_RATIO of the expected one
-dV(alpha) = -(alpha sum k'Qu + alpha^2/2 sum k'Quu k). Stop when the expected reduction of a
-full step falls below the tolerance.
+Forward pass: x^_0 = x0, u^_i = clip(u_i + alpha k_i + K_i (x^_i - x_i)),
+x^_{i+1} = f(x^_i, u^_i) - (1 - alpha) d_i, so the gaps become (1 - alpha) d_i: a full step
+(alpha = 1) is a rollout, and from then on this is plain box-DDP. A backtracking line search on
+alpha, with the expected reduction of Crocoddyl's FDDP (dx^_i = x^_i - x_i of the trial)
 
-Numerical guards: a non-finite (NaN/inf) initial rollout, derivative, backward-pass gain or
+    dV(alpha) = -(alpha sum k'Qu + alpha^2/2 sum k'Quu k)
+                - alpha sum_i [Vx_{i+1}'d_i + (1 - alpha/2) d_i'Vxx_{i+1} d_i
+                               - (1 - alpha) d_i'Vxx_{i+1} dx^_{i+1}],
+
+exact for a full step on the quadratic model (dV(1) is minus the constant of V_0; for alpha < 1
+it is a heuristic that can be far off when the gaps are large). A step is
+accepted when the actual reduction is at least ACCEPT_RATIO of dV(alpha); while gaps are open,
+closing them may cost, and a step expected to raise the cost (dV < tolerance) is accepted when
+the actual rise is at most ASCENT_RATIO times the expected one (or below the tolerance). Stop,
+converged, when the trajectory has no gaps and the expected reduction of a full step falls below
+the tolerance.
+
+Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve, stops the solve and returns a Solution with ``converged=False`` and the reason
-(the last accepted, finite iterate; for a non-finite initial rollout, that rollout with cost inf).
+(the last accepted, finite iterate; for a non-finite initial trajectory, that trajectory with cost inf).
 A trial step whose states, controls or cost are not finite is never accepted.
 """
 from __future__ import annotations
@@ -34,6 +50,7 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 from solvers.qp import solve_box_qp
 
 ACCEPT_RATIO = 0.1
+ASCENT_RATIO = 2.0  # while gaps are open: accepted rise of the cost over an expected rise
 STEP_SIZES = tuple(0.5**i for i in range(11))
 MU_MIN, MU_MAX, MU_FACTOR = 1e-9, 1e10, 10.0
 
@@ -83,12 +100,15 @@ class Solution:
     converged: bool
     reason: str
     cost_history: list[float] = field(default_factory=list)
+    gap: float = 0.0  # max |f(x_i, u_i) - x_{i+1}| of xs, us: 0.0 for a rollout
 
 
 @dataclass(frozen=True)
 class Guess:
-    """An initial guess: controls, optionally with a reference trajectory and feedback gains
-    (then the first rollout is closed loop: u_i = us_i + K_i (x_i - xs_i))."""
+    """An initial guess: controls, optionally with a reference trajectory. With feedback gains the
+    first rollout is closed loop, u_i = us_i + K_i (x_i - xs_i); without them the states are the
+    start of a multiple-shooting solve (xs_0 replaced by x0, controls clipped to the box), their
+    gaps closed over the iterations."""
 
     us: np.ndarray
     xs: np.ndarray | None = None
@@ -110,11 +130,23 @@ def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
     return xs, us
 
 
+def _start(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first iterate of the solve: states, controls and gaps d_i = f(x_i, u_i) - x_{i+1}."""
+    if guess.xs is None or guess.K is not None:
+        xs, us = rollout(problem, guess)
+        return xs, us, np.zeros((len(us), len(xs[0])))
+    us = np.clip(guess.us, problem.u_lower, problem.u_upper)
+    xs = np.array(guess.xs, dtype=float)
+    xs[0] = problem.x0
+    gaps = np.array([problem.step(x, u) for x, u in zip(xs[:-1], us)]) - xs[1:]
+    return xs, us, gaps
+
+
 class _NotPositiveDefinite(Exception):
     pass
 
 
-def _backward(problem: Problem, d: Derivatives, us: np.ndarray, mu: float, k_warm: np.ndarray):
+def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray, mu: float, k_warm: np.ndarray):
     n_steps, nx = d.lx.shape
     nu = d.lu.shape[1]
     k = np.zeros((n_steps, nu))
@@ -136,7 +168,7 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, mu: float, k_war
         hessians[:, :nx, nx:] = np.swapaxes(d.lux, 1, 2)
     for i in range(n_steps - 1, -1, -1):
         jac = jacobians[i]
-        q1 = gradients[i] + jac.T @ Vx[i + 1]
+        q1 = gradients[i] + jac.T @ (Vx[i + 1] + Vxx[i + 1] @ gaps[i])
         q2 = hessians[i] + jac.T @ (Vxx[i + 1] @ jac)
         qx, qu = q1[:nx], q1[nx:]
         qxx, quu, qux = q2[:nx, :nx], q2[nx:, nx:], q2[nx:, :nx]
@@ -167,15 +199,29 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, mu: float, k_war
     return k, K, Vx, Vxx, dv1, dv2
 
 
-def _forward(problem: Problem, xs, us, k, K, alpha):
+def _forward(problem: Problem, xs, us, gaps, k, K, alpha):
     new_xs = np.empty_like(xs)
     new_us = np.empty_like(us)
     new_xs[0] = problem.x0
     for i in range(len(us)):
         u = us[i] + alpha * k[i] + K[i] @ (new_xs[i] - xs[i])
         new_us[i] = np.clip(u, problem.u_lower, problem.u_upper)
-        new_xs[i + 1] = problem.step(new_xs[i], new_us[i])
+        new_xs[i + 1] = problem.step(new_xs[i], new_us[i]) - (1.0 - alpha) * gaps[i]
     return new_xs, new_us
+
+
+def _gap_reduction(alpha, gaps, Vx, Vxx, dxs) -> float:
+    """The gaps' terms of the expected reduction dV(alpha) (the module docstring)."""
+    vxx_d = np.einsum("ijk,ik->ij", Vxx[1:], gaps)
+    return -alpha * (np.sum(Vx[1:] * gaps) + (1.0 - 0.5 * alpha) * np.sum(gaps * vxx_d)
+                     - (1.0 - alpha) * np.sum(vxx_d * dxs[1:]))
+
+
+def _accepted(actual: float, expected: float, gapped: bool, tolerance: float) -> bool:
+    """The line search's test of a trial's actual reduction against the expected one."""
+    if gapped and expected < tolerance:  # closing the gaps may cost
+        return actual >= min(ASCENT_RATIO * expected, -tolerance)
+    return actual >= ACCEPT_RATIO * expected
 
 
 def solve(
@@ -189,14 +235,14 @@ def solve(
     nu = len(problem.u_lower)
     if guess is None:
         guess = Guess(us=np.zeros((problem.horizon, nu)))
-    xs, us = rollout(problem, guess)
+    xs, us, gaps = _start(problem, guess)
     cost = problem.cost(xs, us)
     k = np.zeros_like(us)
     K = np.zeros((len(us), nu, len(problem.x0)))
     Vx = Vxx = None
-    if not (np.isfinite(cost) and _finite(xs, us)):
-        reason = "non-finite initial rollout (NaN or inf in the states, controls or cost)"
-        return Solution(xs, us, k, K, Vx, Vxx, float("inf"), 0, False, reason, [float("inf")])
+    if not (np.isfinite(cost) and _finite(xs, us, gaps)):
+        reason = "non-finite initial rollout (NaN or inf in the states, controls, gaps or cost)"
+        return Solution(xs, us, k, K, Vx, Vxx, float("inf"), 0, False, reason, [float("inf")], _gap(gaps))
     history = [cost]
     mu = MU_MIN
     reason, converged, iteration = "iteration limit", False, 0
@@ -209,7 +255,7 @@ def solve(
         qp_failure = None
         while True:
             try:
-                backward = _backward(problem, derivatives, us, mu, k)
+                backward = _backward(problem, derivatives, us, gaps, mu, k)
                 break
             except _NotPositiveDefinite:
                 mu *= MU_FACTOR
@@ -228,16 +274,19 @@ def solve(
             reason = f"non-finite backward pass (gains or value function) at iteration {iteration}"
             break
         k, K, Vx, Vxx, dv1, dv2 = backward
-        expected_full = -(dv1 + 0.5 * dv2)
-        if expected_full < tolerance:
+        gapped = bool(np.any(gaps))
+        if not gapped and -(dv1 + 0.5 * dv2) < tolerance:
             converged, reason = True, "expected reduction below tolerance"
             break
         for alpha in STEP_SIZES:
-            new_xs, new_us = _forward(problem, xs, us, k, K, alpha)
+            new_xs, new_us = _forward(problem, xs, us, gaps, k, K, alpha)
             new_cost = problem.cost(new_xs, new_us)
+            if not (np.isfinite(new_cost) and _finite(new_xs, new_us)):
+                continue
             expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
-            if (np.isfinite(new_cost) and cost - new_cost >= ACCEPT_RATIO * expected
-                    and _finite(new_xs, new_us)):
+            if gapped:
+                expected += _gap_reduction(alpha, gaps, Vx, Vxx, new_xs - xs)
+            if _accepted(cost - new_cost, expected, gapped, tolerance):
                 break
         else:
             mu *= MU_FACTOR
@@ -245,12 +294,16 @@ def solve(
                 reason = "line search failed at maximal regularisation"
                 break
             continue
-        xs, us, cost = new_xs, new_us, new_cost
+        xs, us, cost, gaps = new_xs, new_us, new_cost, (1.0 - alpha) * gaps
         history.append(cost)
         mu = max(MU_MIN, mu / MU_FACTOR)
         if callback is not None:
             callback(iteration, cost)
-    return Solution(xs, us, k, K, Vx, Vxx, cost, iteration, converged, reason, history)
+    return Solution(xs, us, k, K, Vx, Vxx, cost, iteration, converged, reason, history, _gap(gaps))
+
+
+def _gap(gaps: np.ndarray) -> float:
+    return float(np.abs(gaps).max(initial=0.0))
 
 
 def _finite(*arrays) -> bool:
