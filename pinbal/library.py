@@ -11,12 +11,13 @@ exchanged between trajectories"):
    and VELOCITY_NOISE rad/s on the velocities), each solved from its nearest library neighbour's
    policy and the LQR (``optimize.best_of``); the balanced ones join the library.
 3. Exchange sweeps: every start (all trajectories, in order of push) is re-solved by box-DDP
-   warm-started from each neighbour in that order, twice: from the closed-loop rollout of the
-   neighbour's optimal feedback law (``policy_guess``) and from its control sequence played
-   open loop (``controls_guess``, balanced neighbours only). The result replaces the start's
+   warm-started from each neighbour in that order, three ways: from the closed-loop rollout of the
+   neighbour's optimal feedback law (``policy_guess``), from its control sequence played
+   open loop (``controls_guess``) and from its states and controls as a multiple-shooting start
+   (``states_guess``; these two from balanced neighbours only). The result replaces the start's
    trajectory when it ranks better (``optimize.rank``: not falling first, then feasible, then cost). Each
    guess is screened for SCREEN_ITERATIONS iterations and refined (up to EXCHANGE_ITERATIONS)
-   only when the screen already ranks better. Every solve keeps the joint bounds as constraints,
+   only when the screen already ranks better (falls, then cost; a screen may still have gaps). Every solve keeps the joint bounds as constraints,
    warm-started with the neighbour's multipliers (``optimize.warm_solve``). Sweeps repeat until one improves nothing (at most
    ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
    and new falls.
@@ -35,7 +36,9 @@ from typing import Callable
 import numpy as np
 
 from pinbal.body import Body
-from pinbal.optimize import SCREEN_ITERATIONS, best_of, ladder_solutions, policy_guess, rank, warm_solve
+from pinbal.optimize import (
+    SCREEN_ITERATIONS, best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solve,
+)
 from pinbal.perturbation import pushed_state
 from pinbal.problem import BOUND_MARGIN, BalanceProblem
 from pinbal.simulate import Controller, falls
@@ -131,7 +134,7 @@ def exchange(
     progress: Callable[[str], None] | None = None,
 ) -> Library:
     """Step 3: exchange sweeps between neighbouring starts, in place; returns the library."""
-    guesses = {"policy": policy_guess, "controls": controls_guess}
+    guesses = {"policy": policy_guess, "controls": controls_guess, "states": states_guess}
     for sweep in range(1, max_sweeps + 1):
         improved = 0
         starts = sorted(library.entries)
@@ -140,12 +143,12 @@ def exchange(
                 for kind, make_guess in guesses.items():
                     entry, source = library.entries[push], library.entries[neighbour].solution
                     neighbour_entry = library.entries[neighbour]
-                    if kind == "controls" and rank(neighbour_entry.problem, source)[0]:
-                        continue  # a falling neighbour's controls, open loop, only fall again
+                    if kind != "policy" and rank(neighbour_entry.problem, source)[0]:
+                        continue  # a falling neighbour's controls or states only fall again
                     candidate = warm_solve(entry.problem, make_guess(source), source, SCREEN_ITERATIONS)
                     old, new = rank(entry.problem, entry.solution), rank(entry.problem, candidate)
-                    if not candidate.converged and new < old:  # a promising screen: refine it
-                        candidate = warm_solve(entry.problem, policy_guess(candidate), candidate, iterations)
+                    if not candidate.converged and (new[0], new[2]) < (old[0], old[2]):  # promising: refine it
+                        candidate = warm_solve(entry.problem, states_guess(candidate), candidate, iterations)
                         new = rank(entry.problem, candidate)
                     if not np.isfinite(new[2]):  # never adopt a diverged trajectory
                         continue

@@ -3,17 +3,25 @@
 A single cold-started DDP falls into local minima for large pushes (a falling solution at
 17.5 N s next to a balancing hip strategy, on the two-link body). ``solve_push`` climbs a ladder
 of pushes (the paper's 2.5 N s grid, in the push's direction, up to the push). At each rung it
-screens several initial guesses for SCREEN_ITERATIONS iterations and refines the cheapest:
+screens several initial guesses for SCREEN_ITERATIONS iterations and refines every one that
+does not fall (the cheapest when all fall), keeping the best:
 
 - the closed-loop rollout of the previous rung's optimal feedback law (continuation in push size),
+- the previous rung's states and controls as a multiple-shooting start (``states_guess``: box-DDP
+  keeps the states and closes their gaps, so the balanced shape of the neighbour's motion seeds
+  the solve without first falling),
 - the LQR closed loop (the natural cold start),
+- the LQR plan on the linearised model as a multiple-shooting start (``lqr_plan_guess``: it never
+  tips over, so its states are a balanced shape; the direct-transcription oracle of the tests
+  starts from it too),
 - for every joint and both signs, a saturated torque pulse of PULSE_SECONDS followed by the LQR
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
   above fall and the step can no longer be halved.
 
 Every solve keeps the joint bounds as constraints (``solvers.augmented_lagrangian``); the
-continuation also carries the previous rung's multipliers and penalty. Candidates rank by
-``rank``: balanced before falling, feasible (bounds met to FEASIBLE rad) before not, then cost.
+neighbour's guesses also carry the previous rung's multipliers and penalty. Candidates rank by
+``rank``: balanced before falling, feasible (bounds met to FEASIBLE rad, no gap left) before
+not, then cost.
 """
 from __future__ import annotations
 
@@ -51,6 +59,18 @@ def lqr_guess(problem: BalanceProblem) -> Guess:
     return Guess(us=np.zeros((n_steps, n)), xs=np.zeros((n_steps + 1, 2 * n)), K=gains)
 
 
+def lqr_plan_guess(problem: BalanceProblem) -> Guess:
+    """States x_{i+1} = (A - B G) x_i of the LQR on the model linearised at upright, controls
+    clip(-G x_i): a multiple-shooting start."""
+    lqr, n_steps = problem.lqr, problem.horizon
+    xs = np.empty((n_steps + 1, len(problem.x0)))
+    xs[0] = problem.x0
+    closed_loop = lqr.A - lqr.B @ lqr.gain
+    for i in range(n_steps):
+        xs[i + 1] = closed_loop @ xs[i]
+    return Guess(us=np.clip(-xs[:-1] @ lqr.gain.T, problem.u_lower, problem.u_upper), xs=xs)
+
+
 def pulse_guess(problem: BalanceProblem, joint: int, sign: float) -> Guess:
     """Saturated torque on one joint for PULSE_SECONDS, then the LQR."""
     base = lqr_guess(problem)
@@ -64,6 +84,12 @@ def pulse_guess(problem: BalanceProblem, joint: int, sign: float) -> Guess:
 def policy_guess(solution: Solution) -> Guess:
     """The closed-loop rollout of a neighbour's optimal feedback law."""
     return Guess(us=solution.us, xs=solution.xs, K=solution.K)
+
+
+def states_guess(solution: Solution) -> Guess:
+    """A neighbour's states and controls as a multiple-shooting start (its gaps closed by the
+    solve); for a solution with gaps, the same solve resumed."""
+    return Guess(us=solution.us, xs=solution.xs)
 
 
 def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
@@ -81,8 +107,11 @@ def warm_solve(problem: BalanceProblem, guess: Guess, start: Solution | None, it
     return solve_constrained(problem, guess, max_iterations=iterations, **warm)
 
 
+NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_guess}
+
+
 def _screen(problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None) -> dict[str, Solution]:
-    return {name: warm_solve(problem, guess, start if name == "continuation" else None, SCREEN_ITERATIONS)
+    return {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, SCREEN_ITERATIONS)
             for name, guess in guesses.items()}
 
 
@@ -91,31 +120,36 @@ def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float
     Solution with infinite cost) counts as falling, so it never outranks a finite one."""
     if not np.all(np.isfinite(solution.xs)):
         return True, True, float("inf")
-    infeasible = violation(problem, solution.xs, solution.us) > FEASIBLE
+    infeasible = violation(problem, solution.xs, solution.us) > FEASIBLE or solution.gap > 0.0
     return falls(problem.body, solution.xs), bool(infeasible), float(solution.cost)
 
 
 def best_of(
     problem: BalanceProblem, previous: Solution | None, explore: bool
 ) -> tuple[str, Solution, int]:
-    """Screen the continuation and the LQR guesses (and, if ``explore``, the pulses when both
-    fall), refine the best to convergence. Returns the winning seed, its solution and the
-    number of solves."""
-    guesses = {"lqr": lqr_guess(problem)}
+    """Screen the neighbour's guesses and the LQR (and, if ``explore``, the pulses when all
+    fall), refine each one that does not fall to convergence (the best one when all fall, a few
+    iterations only) and keep the best. Returns the winning seed, its solution and the number of
+    solves."""
+    guesses = {"lqr": lqr_guess(problem), "lqr plan": lqr_plan_guess(problem)}
     if previous is not None:
-        guesses["continuation"] = policy_guess(previous)
+        guesses.update({name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()})
     screened = _screen(problem, guesses, previous)
     if explore and all(rank(problem, s)[0] for s in screened.values()):
         screened.update(_screen(problem, pulse_seeds(problem), None))
-    name = min(screened, key=lambda key: rank(problem, screened[key]))
-    best = screened[name]
-    if rank(problem, best)[0]:
-        # the caller halves the step instead; a last resort gets a few more iterations only
+    solves = len(screened)
+    standing = {name: s for name, s in screened.items() if not rank(problem, s)[0]}
+    if not standing:  # the caller halves the step instead; a last resort gets a few more iterations
+        name = min(screened, key=lambda key: rank(problem, screened[key]))
+        best = screened[name]
         if explore and not best.converged:
-            best = warm_solve(problem, policy_guess(best), best, FALLING_ITERATIONS)
-    elif not best.converged:
-        best = warm_solve(problem, policy_guess(best), best, MAX_ITERATIONS)
-    return name, best, len(screened) + 1
+            best, solves = warm_solve(problem, states_guess(best), best, FALLING_ITERATIONS), solves + 1
+        return name, best, solves
+    for name, candidate in standing.items():
+        if not candidate.converged:
+            standing[name], solves = warm_solve(problem, states_guess(candidate), candidate, MAX_ITERATIONS), solves + 1
+    name = min(standing, key=lambda key: rank(problem, standing[key]))
+    return name, standing[name], solves
 
 
 def ladder(push: float, step: float = GRID_STEP) -> list[float]:

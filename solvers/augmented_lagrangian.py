@@ -119,7 +119,7 @@ def solve_constrained(
         c = problem.constraints(solution.xs, solution.us)
         worst = violation(problem, solution.xs, solution.us)
         multipliers = np.where(np.isfinite(c), np.maximum(0.0, multipliers + penalty * c), 0.0)
-        guess = Guess(us=solution.us, xs=solution.xs, K=solution.K)
+        guess = Guess(us=solution.us, xs=solution.xs)  # the same iterate, gaps (if any) kept
         if worst <= tolerance and solution.converged:
             converged, reason = True, "constraints met and inner solve converged"
             break
