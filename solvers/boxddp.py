@@ -10,12 +10,16 @@ Backward pass, from V_N = l_N, about the model dx_{i+1} = fx dx_i + fu du_i + d_
     Qx  = lx + fx' Vx'         Qu  = lu + fu' Vx'
     Qxx = lxx + fx' Vxx fx     Quu = luu + fu' Vxx fu     Qux = lux + fu' Vxx fx
 
-k = argmin 0.5 k'(Quu + mu I)k + Qu'k over the box u_lower - u_i <= k <= u_upper - u_i (proxsuite,
-skipped when the unconstrained step is inside the box); K = -Quu_ff^-1 Qux_f on the free rows,
-zero on the clamped ones; full value update
+k = argmin 0.5 k'(Quu + mu I)k + Qu'k over the box u_lower - u_i <= k <= u_upper - u_i: the
+unconstrained step where it is inside the box, else the KKT point of its active set where the exact
+KKT check holds (``solvers.qp``), else proxsuite; K = -Quu_ff^-1 Qux_f on the free rows (Cholesky
+of Quu + mu I and of its free block), zero on the clamped ones; full value update
 
     Vx  = Qx + K'Quu k + K'Qu + Qux'k
     Vxx = Qxx + K'Quu K + K'Qux + Qux'K.
+
+The recursion runs compiled (numba, cached on disk), leaving it only at the knots whose box QP goes
+to proxsuite.
 
 Forward pass: x^_0 = x0, u^_i = clip(u_i + alpha k_i + K_i (x^_i - x_i)),
 x^_{i+1} = f(x^_i, u^_i) - (1 - alpha) d_i, so the gaps become (1 - alpha) d_i: a full step
@@ -45,9 +49,9 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-from scipy.linalg.lapack import dpotrf, dpotrs
+from numba import njit
 
-from solvers.qp import solve_box_qp
+from solvers.qp import cholesky, cholesky_solve, kkt_point, solve_box_qp_proxsuite
 
 ACCEPT_RATIO = 0.1
 ASCENT_RATIO = 2.0  # while gaps are open: accepted rise of the cost over an expected rise
@@ -146,7 +150,139 @@ class _NotPositiveDefinite(Exception):
     pass
 
 
+_DONE, _NOT_POSITIVE_DEFINITE = -1, -2  # _backward_knots' returns other than a knot for proxsuite
+
+
+@njit(cache=True)
+def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, mu,
+                    k, K, Vx, Vxx, dv, quu_reg, qu):
+    """The backward recursion from knot ``start`` down to knot 0 (the module docstring), compiled.
+
+    Vx[start + 1], Vxx[start + 1] must be set; fills k, K, Vx, Vxx at the knots it passes and adds
+    to dv = (sum k'Qu, sum k'Quu k). Returns _DONE, or _NOT_POSITIVE_DEFINITE where Quu + mu I has
+    no Cholesky factor, or the knot whose box step the active-set guess does not solve (its KKT
+    check fails), with quu_reg = Quu + mu I and qu = Qu of that knot: the caller solves that QP and
+    resumes here with ``fixed``, k[start] set to its solution and ``fixed_clamped`` its clamped rows.
+    """
+    nx, nu = lx.shape[1], lu.shape[1]
+    all_rows = np.arange(nu)
+    vx_next = np.empty(nx)
+    vf_x, vf_u = np.empty((nx, nx)), np.empty((nx, nu))
+    qx, qxx, quu, qux = np.empty(nx), np.empty((nx, nx)), np.empty((nu, nu)), np.empty((nu, nx))
+    factor, gains = np.empty((nu, nu)), np.empty((nu, nx + 1))
+    quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
+    side, z = np.empty(nu, dtype=np.int64), np.empty(nu)
+    clamped = np.empty(nu, dtype=np.bool_)
+    for i in range(start, -1, -1):
+        # Vx' = Vx_{i+1} + Vxx_{i+1} d_i, and Vxx_{i+1} [fx fu]
+        for a in range(nx):
+            s = Vx[i + 1, a]
+            for b in range(nx):
+                s += Vxx[i + 1, a, b] * gaps[i, b]
+            vx_next[a] = s
+            for b in range(nx):
+                s = 0.0
+                for c in range(nx):
+                    s += Vxx[i + 1, a, c] * fx[i, c, b]
+                vf_x[a, b] = s
+            for b in range(nu):
+                s = 0.0
+                for c in range(nx):
+                    s += Vxx[i + 1, a, c] * fu[i, c, b]
+                vf_u[a, b] = s
+        for a in range(nx):
+            s = lx[i, a]
+            for c in range(nx):
+                s += fx[i, c, a] * vx_next[c]
+            qx[a] = s
+            for b in range(nx):
+                s = lxx[i, a, b]
+                for c in range(nx):
+                    s += fx[i, c, a] * vf_x[c, b]
+                qxx[a, b] = s
+        for a in range(nu):
+            s = lu[i, a]
+            for c in range(nx):
+                s += fu[i, c, a] * vx_next[c]
+            qu[a] = s
+            for b in range(nu):
+                s = luu[i, a, b]
+                for c in range(nx):
+                    s += fu[i, c, a] * vf_u[c, b]
+                quu[a, b] = s
+                quu_reg[a, b] = s + mu if a == b else s
+            for b in range(nx):
+                s = lux[i, a, b]
+                for c in range(nx):
+                    s += fu[i, c, a] * vf_x[c, b]
+                qux[a, b] = s
+        if not cholesky(quu_reg, all_rows, factor):
+            return _NOT_POSITIVE_DEFINITE
+        gains[:, 0] = qu
+        gains[:, 1:] = qux
+        cholesky_solve(factor, gains)
+        if fixed and i == start:
+            clamped[:] = fixed_clamped
+        else:
+            inside = True
+            for a in range(nu):
+                k[i, a] = -gains[a, 0]
+                inside = inside and k[i, a] >= lower[i, a] and k[i, a] <= upper[i, a]
+                side[a] = 1 if k[i, a] > upper[i, a] else (-1 if k[i, a] < lower[i, a] else 0)
+            if inside:
+                clamped[:] = False
+            elif kkt_point(quu_reg, qu, side, lower[i], upper[i], k[i], z):
+                clamped[:] = side != 0
+            else:
+                return i
+        free = np.flatnonzero(~clamped)
+        m = len(free)
+        if m == nu:
+            K[i] = -gains[:, 1:]
+        else:
+            K[i] = 0.0
+            if m > 0:  # K = -Quu_ff^-1 Qux_f on the free rows
+                free_factor, rhs = np.empty((m, m)), np.empty((m, nx))
+                for a in range(m):
+                    rhs[a] = qux[free[a]]
+                cholesky(quu_reg, free, free_factor)
+                cholesky_solve(free_factor, rhs)
+                for a in range(m):
+                    K[i, free[a]] = -rhs[a]
+        # value update: Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K
+        for a in range(nu):
+            s = 0.0
+            for b in range(nu):
+                s += quu[a, b] * k[i, b]
+            dv[0] += k[i, a] * qu[a]
+            dv[1] += k[i, a] * s
+            quu_k_qu[a] = s + qu[a]
+            for b in range(nx):
+                s = qux[a, b]
+                for c in range(nu):
+                    s += quu[a, c] * K[i, c, b]
+                quu_K_qux[a, b] = s
+        for a in range(nx):
+            s = qx[a]
+            for c in range(nu):
+                s += K[i, c, a] * quu_k_qu[c] + qux[c, a] * k[i, c]
+            Vx[i, a] = s
+            for b in range(nx):
+                s = qxx[a, b]
+                for c in range(nu):
+                    s += K[i, c, a] * quu_K_qux[c, b] + qux[c, a] * K[i, c, b]
+                Vxx[i, a, b] = s
+        for a in range(nx):
+            for b in range(a):
+                s = 0.5 * (Vxx[i, a, b] + Vxx[i, b, a])
+                Vxx[i, a, b] = s
+                Vxx[i, b, a] = s
+    return _DONE
+
+
 def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray, mu: float, k_warm: np.ndarray):
+    """``_backward_knots`` over all knots, with proxsuite (``solve_box_qp_proxsuite``) at the knots
+    where the active-set guess fails its KKT check."""
     n_steps, nx = d.lx.shape
     nu = d.lu.shape[1]
     k = np.zeros((n_steps, nu))
@@ -154,49 +290,20 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray
     Vx = np.empty((n_steps + 1, nx))
     Vxx = np.empty((n_steps + 1, nx, nx))
     Vx[-1], Vxx[-1] = d.terminal_lx, d.terminal_lxx
-    dv1 = dv2 = 0.0
-    eye = mu * np.eye(nu)
-    rhs = np.empty((nu, nx + 1))
-    # F = [fx fu] and l = [lx lu], lxx/luu/lux as one block Hessian: Q = l + F'Vx, Q2 = L2 + F'Vxx F
-    jacobians = np.concatenate((d.fx, d.fu), axis=2)
-    gradients = np.concatenate((d.lx, d.lu), axis=1)
-    hessians = np.zeros((n_steps, nx + nu, nx + nu))
-    hessians[:, :nx, :nx] = d.lxx
-    hessians[:, nx:, nx:] = d.luu
-    if d.lux is not None:
-        hessians[:, nx:, :nx] = d.lux
-        hessians[:, :nx, nx:] = np.swapaxes(d.lux, 1, 2)
-    for i in range(n_steps - 1, -1, -1):
-        jac = jacobians[i]
-        q1 = gradients[i] + jac.T @ (Vx[i + 1] + Vxx[i + 1] @ gaps[i])
-        q2 = hessians[i] + jac.T @ (Vxx[i + 1] @ jac)
-        qx, qu = q1[:nx], q1[nx:]
-        qxx, quu, qux = q2[:nx, :nx], q2[nx:, nx:], q2[nx:, :nx]
-        quu_reg = quu + eye
-        factor, info = dpotrf(quu_reg, lower=1, clean=0, overwrite_a=0)
-        if info != 0:
+    dv = np.zeros(2)
+    quu_reg, qu = np.empty((nu, nu)), np.empty(nu)
+    lux = np.zeros((n_steps, nu, nx)) if d.lux is None else d.lux
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (d.fx, d.fu, d.lx, d.lu, d.lxx, d.luu, lux, gaps)]
+    lower, upper = problem.u_lower - us, problem.u_upper - us
+    knot, fixed, clamped = n_steps - 1, False, np.zeros(nu, dtype=bool)
+    while True:
+        knot = _backward_knots(knot, fixed, clamped, *arrays, lower, upper, mu, k, K, Vx, Vxx, dv, quu_reg, qu)
+        if knot == _DONE:
+            return k, K, Vx, Vxx, dv[0], dv[1]
+        if knot == _NOT_POSITIVE_DEFINITE:
             raise _NotPositiveDefinite
-        rhs[:, 0] = qu
-        rhs[:, 1:] = qux
-        gains, _ = dpotrs(factor, rhs, lower=1)
-        ki, Ki = -gains[:, 0], -gains[:, 1:]
-        lower, upper = problem.u_lower - us[i], problem.u_upper - us[i]
-        if not (np.all(ki >= lower) and np.all(ki <= upper)):
-            box = solve_box_qp(quu_reg, qu, lower, upper, warm_start=k_warm[i])
-            ki = box.k
-            Ki = np.zeros((nu, nx))
-            free = ~box.clamped
-            if free.any():
-                Ki[free] = -np.linalg.solve(quu_reg[np.ix_(free, free)], qux[free])
-        k[i], K[i] = ki, Ki
-        quu_k = quu @ ki
-        Vx[i] = qx + Ki.T @ quu_k + Ki.T @ qu + qux.T @ ki
-        kqux = Ki.T @ qux
-        vxx_i = qxx + Ki.T @ quu @ Ki + kqux + kqux.T
-        Vxx[i] = 0.5 * (vxx_i + vxx_i.T)
-        dv1 += ki @ qu
-        dv2 += ki @ quu_k
-    return k, K, Vx, Vxx, dv1, dv2
+        box = solve_box_qp_proxsuite(quu_reg, qu, lower[knot], upper[knot], warm_start=k_warm[knot])
+        k[knot], clamped, fixed = box.k, box.clamped, True
 
 
 def _forward(problem: Problem, xs, us, gaps, k, K, alpha):

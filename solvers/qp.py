@@ -6,10 +6,14 @@ KKT at the solution: H k + g + z = 0, z_i >= 0 where k_i = upper_i, z_i <= 0 whe
 k_i = lower_i, z_i = 0 where the bound is inactive.
 
 An active set fixes the solution: the clamped rows sit on their bounds, the free rows solve
-H_ff k_f = -(g_f + H_fc k_c), and z = -(H k + g) on the clamped rows. ``solve_box_qp`` first
-tries the active set of the unconstrained minimiser -H^-1 g (the rows it puts outside the box),
-which is the solution whenever its KKT conditions hold (checked exactly); otherwise proxsuite's
-dense QP solves the problem and its active set is polished the same way.
+H_ff k_f = -(g_f + H_fc k_c) (Cholesky: H_ff is a principal block of a positive definite H), and
+z = -(H k + g) on the clamped rows. ``solve_box_qp`` first tries the active set of the
+unconstrained minimiser -H^-1 g (the rows it puts outside the box), which is the solution whenever
+its KKT conditions hold (checked exactly); otherwise ``solve_box_qp_proxsuite``: proxsuite's dense
+QP solves the problem and its active set is polished the same way.
+
+The active-set step and its small Cholesky factorisations are compiled (numba, cached on disk):
+box-DDP's backward pass calls them at every knot from its own compiled loop.
 """
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import proxsuite
+from numba import njit
 
 PRECISION = 1e-10
 ACTIVE_MULTIPLIER = 1e-9  # |z| above this marks an active bound
@@ -29,6 +34,83 @@ class BoxQPSolution:
     clamped: np.ndarray  # bool mask: the rows held at a bound
 
 
+@njit(cache=True)
+def cholesky(a, rows, factor):
+    """Lower Cholesky factor L of the principal block a[rows, rows] (its lower triangle read) into
+    factor[:m, :m], m = len(rows). False when a pivot is not positive; as LAPACK's potf2 in
+    OpenBLAS, a NaN pivot passes (and spreads NaN)."""
+    m = len(rows)
+    for j in range(m):
+        for i in range(j, m):
+            s = a[rows[i], rows[j]]
+            for p in range(j):
+                s -= factor[i, p] * factor[j, p]
+            if i == j:
+                if s <= 0.0:
+                    return False
+                factor[j, j] = np.sqrt(s)
+            else:
+                factor[i, j] = s / factor[j, j]
+    return True
+
+
+@njit(cache=True)
+def cholesky_solve(factor, b):
+    """Solve L L' X = b in place, L = factor[:m, :m], b (m, c)."""
+    m, c = b.shape
+    for col in range(c):
+        for i in range(m):
+            s = b[i, col]
+            for p in range(i):
+                s -= factor[i, p] * b[p, col]
+            b[i, col] = s / factor[i, i]
+        for i in range(m - 1, -1, -1):
+            s = b[i, col]
+            for p in range(i + 1, m):
+                s -= factor[p, i] * b[p, col]
+            b[i, col] = s / factor[i, i]
+
+
+@njit(cache=True)
+def kkt_point(hessian, gradient, side, lower, upper, k, z):
+    """Fill k, z with the KKT point of the active set ``side`` (-1 lower, +1 upper, 0 free); False
+    when it violates the KKT conditions (a free row outside the box, a multiplier of the wrong
+    sign) or H_ff is not numerically positive definite."""
+    n = len(gradient)
+    free = np.flatnonzero(side == 0)
+    for i in range(n):
+        k[i] = upper[i] if side[i] > 0 else (lower[i] if side[i] < 0 else 0.0)
+    m = len(free)
+    if m > 0:
+        rhs = np.empty((m, 1))
+        for a in range(m):
+            s = gradient[free[a]]
+            for j in range(n):
+                if side[j] != 0:
+                    s += hessian[free[a], j] * k[j]
+            rhs[a, 0] = s
+        factor = np.empty((m, m))
+        if not cholesky(hessian, free, factor):
+            return False
+        cholesky_solve(factor, rhs)
+        for a in range(m):
+            k[free[a]] = -rhs[a, 0]
+    ok = True
+    for i in range(n):
+        if side[i] == 0:
+            z[i] = 0.0
+            if not (k[i] >= lower[i] and k[i] <= upper[i]):
+                ok = False
+        else:
+            s = gradient[i]
+            for j in range(n):
+                s += hessian[i, j] * k[j]
+            z[i] = -s
+            if (side[i] > 0 and not z[i] >= 0.0) or (side[i] < 0 and not z[i] <= 0.0):
+                ok = False
+    return ok
+
+
 def solve_box_qp(
     hessian: np.ndarray, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     warm_start: np.ndarray | None = None,
@@ -39,24 +121,21 @@ def solve_box_qp(
     solution = _on_active_set(hessian, gradient, side, lower, upper)
     if solution is not None:
         return solution
-    return _proxsuite(hessian, gradient, lower, upper, warm_start)
+    return solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start)
 
 
 def _on_active_set(hessian, gradient, side, lower, upper) -> BoxQPSolution | None:
-    """The KKT point of the active set ``side`` (-1 lower, +1 upper, 0 free), or None when it
-    violates the KKT conditions (a free row outside the box, a multiplier of the wrong sign)."""
-    clamped, free = side != 0, side == 0
-    k = np.where(side > 0, upper, np.where(side < 0, lower, 0.0))
-    if free.any():
-        rhs = gradient[free] + hessian[np.ix_(free, clamped)] @ k[clamped]
-        k[free] = -np.linalg.solve(hessian[np.ix_(free, free)], rhs)
-    z = np.where(clamped, -(hessian @ k + gradient), 0.0)
-    signs_ok = np.all(z[side > 0] >= 0.0) and np.all(z[side < 0] <= 0.0)
-    inside = np.all(k[free] >= lower[free]) and np.all(k[free] <= upper[free])
-    return BoxQPSolution(k=k, z=z, clamped=clamped) if signs_ok and inside else None
+    """``kkt_point`` as a BoxQPSolution, or None when the KKT conditions fail."""
+    n = len(gradient)
+    k, z = np.empty(n), np.empty(n)
+    hessian, gradient, lower, upper = (np.ascontiguousarray(a, dtype=float) for a in (hessian, gradient, lower, upper))
+    if not kkt_point(hessian, gradient, np.asarray(side, dtype=np.int64), lower, upper, k, z):
+        return None
+    return BoxQPSolution(k=k, z=z, clamped=side != 0)
 
 
-def _proxsuite(hessian, gradient, lower, upper, warm_start) -> BoxQPSolution:
+def solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start=None) -> BoxQPSolution:
+    """The box QP by proxsuite (warm started from ``warm_start``), its active set polished."""
     n = len(gradient)
     qp = proxsuite.proxqp.dense.QP(n, 0, 0, True)
     qp.settings.eps_abs = PRECISION * max(1.0, float(np.abs(gradient).max()))  # relative to the problem's scale
