@@ -38,15 +38,19 @@ class Dynamics:
         self.n = body.nq
         self.stops = JointStops(body, dt)
         self._data = body.model.createData()
+        self._q, self._v = slice(0, self.n), slice(self.n, 2 * self.n)  # x = (q, v)
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return np.asarray(pin.aba(self.body.model, self._data, q, v, tau)).reshape(self.n)
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """One semi-implicit Euler step of the free chain (the plan's model)."""
-        n, dt = self.n, self.dt
-        v_next = x[n:] + dt * self.acceleration(x[:n], x[n:], u)
-        return np.concatenate((x[:n] + dt * v_next, v_next))
+        q, v = x[self._q], x[self._v]
+        v_next = v + self.dt * pin.aba(self.body.model, self._data, q, v, u)  # pin.aba: an (n,) array
+        x_next = np.empty(2 * self.n)
+        x_next[self._v] = v_next
+        x_next[self._q] = q + self.dt * v_next
+        return x_next
 
     def physical_step(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One step stopped at the joint limits, and the stops' impulses (n,; N m s, zero where
@@ -67,11 +71,11 @@ class Dynamics:
         count = len(us)
         da_dx = np.empty((count, n, 2 * n))
         minv = np.empty((count, n, n))
-        for i in range(count):
-            pin.computeABADerivatives(model, data, xs[i, :n], xs[i, n:], us[i])
-            da_dx[i, :, :n] = data.ddq_dq
-            da_dx[i, :, n:] = data.ddq_dv
-            minv[i] = data.Minv
+        for q, v, u, da_dx_i, minv_i in zip(xs[:count, :n], xs[:count, n:], us, da_dx, minv):
+            ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(model, data, q, v, u)  # views of data
+            da_dx_i[:, :n] = ddq_dq
+            da_dx_i[:, n:] = ddq_dv
+            minv_i[...] = ddq_dtau
         dv_dx = dt * da_dx
         dv_dx[:, :, n:] += np.eye(n)
         dv_du = dt * _symmetric(minv)

@@ -129,7 +129,7 @@ def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
         u = guess.us[i]
         if guess.K is not None:
             u = u + guess.K[i] @ (xs[i] - guess.xs[i])
-        us[i] = np.clip(u, problem.u_lower, problem.u_upper)
+        _clip_into(u, problem.u_lower, problem.u_upper, us[i])
         xs[i + 1] = problem.step(xs[i], us[i])
     return xs, us
 
@@ -306,14 +306,22 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray
         k[knot], clamped, fixed = box.k, box.clamped, True
 
 
+def _clip_into(u, lower, upper, out):
+    """out = np.clip(u, lower, upper), NaN and ties included, without np.clip's Python overhead."""
+    np.minimum(upper, np.maximum(lower, u), out=out)
+
+
 def _forward(problem: Problem, xs, us, gaps, k, K, alpha):
     new_xs = np.empty_like(xs)
     new_us = np.empty_like(us)
     new_xs[0] = problem.x0
-    for i in range(len(us)):
-        u = us[i] + alpha * k[i] + K[i] @ (new_xs[i] - xs[i])
-        new_us[i] = np.clip(u, problem.u_lower, problem.u_upper)
-        new_xs[i + 1] = problem.step(new_xs[i], new_us[i]) - (1.0 - alpha) * gaps[i]
+    feedforward = us + alpha * k
+    remaining = (1.0 - alpha) * gaps if alpha != 1.0 else None  # x - 0 d = x
+    lower, upper, step = problem.u_lower, problem.u_upper, problem.step
+    for i, (u_ff, K_i, x) in enumerate(zip(feedforward, K, xs)):
+        _clip_into(u_ff + K_i @ (new_xs[i] - x), lower, upper, new_us[i])
+        x_next = step(new_xs[i], new_us[i])
+        new_xs[i + 1] = x_next if remaining is None else x_next - remaining[i]
     return new_xs, new_us
 
 
