@@ -12,7 +12,7 @@ Both final trajectories are scored with pinbal's problem.cost.
 Times are the median over the repeats (pinbal's and Crocoddyl's interleaved) of one solve call
 (pinbal: solve(problem, guess); Crocoddyl: SolverBoxFDDP construction + solve), wall time by
 time.perf_counter and, for a loaded machine, CPU time by time.process_time. Problem
-construction is not timed.
+construction is not timed, nor is loading pinbal's compiled backward pass (one untimed solve first).
 """
 from __future__ import annotations
 
@@ -92,6 +92,8 @@ def main(argv=None) -> None:
           f"tolerance {TOLERANCE:g}; cost = pinbal's problem.cost of each final trajectory")
     print(header)
     print("-" * len(header))
+    # box-DDP's backward pass is compiled (numba, cached on disk): load it before the timed calls
+    solve(BalanceProblem(load_body("one_link"), push=5.0, horizon=0.1), max_iterations=1)
     summaries = []
     for name, push, seed in CASES:
         rows = run_case(name, push, seed, args.repeats, args.max_iterations)
