@@ -150,6 +150,25 @@ class _NotPositiveDefinite(Exception):
     pass
 
 
+@njit(cache=True)
+def _add_transposed_product(base, a, b, out):
+    """out = base + a' b, for a vector or matrix b (the Q terms of one knot)."""
+    rows, inner = a.shape[1], a.shape[0]
+    if b.ndim == 1:
+        for r in range(rows):
+            s = base[r]
+            for c in range(inner):
+                s += a[c, r] * b[c]
+            out[r] = s
+        return
+    for r in range(rows):
+        for col in range(b.shape[1]):
+            s = base[r, col]
+            for c in range(inner):
+                s += a[c, r] * b[c, col]
+            out[r, col] = s
+
+
 _DONE, _NOT_POSITIVE_DEFINITE = -1, -2  # _backward_knots' returns other than a knot for proxsuite
 
 
@@ -190,32 +209,14 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
                 for c in range(nx):
                     s += Vxx[i + 1, a, c] * fu[i, c, b]
                 vf_u[a, b] = s
-        for a in range(nx):
-            s = lx[i, a]
-            for c in range(nx):
-                s += fx[i, c, a] * vx_next[c]
-            qx[a] = s
-            for b in range(nx):
-                s = lxx[i, a, b]
-                for c in range(nx):
-                    s += fx[i, c, a] * vf_x[c, b]
-                qxx[a, b] = s
+        _add_transposed_product(lx[i], fx[i], vx_next, qx)  # Qx = lx + fx' Vx'
+        _add_transposed_product(lxx[i], fx[i], vf_x, qxx)  # Qxx = lxx + fx' Vxx fx
+        _add_transposed_product(lu[i], fu[i], vx_next, qu)  # Qu = lu + fu' Vx'
+        _add_transposed_product(luu[i], fu[i], vf_u, quu)  # Quu = luu + fu' Vxx fu
+        _add_transposed_product(lux[i], fu[i], vf_x, qux)  # Qux = lux + fu' Vxx fx
+        quu_reg[:] = quu
         for a in range(nu):
-            s = lu[i, a]
-            for c in range(nx):
-                s += fu[i, c, a] * vx_next[c]
-            qu[a] = s
-            for b in range(nu):
-                s = luu[i, a, b]
-                for c in range(nx):
-                    s += fu[i, c, a] * vf_u[c, b]
-                quu[a, b] = s
-                quu_reg[a, b] = s + mu if a == b else s
-            for b in range(nx):
-                s = lux[i, a, b]
-                for c in range(nx):
-                    s += fu[i, c, a] * vf_x[c, b]
-                qux[a, b] = s
+            quu_reg[a, a] += mu
         if not cholesky(quu_reg, all_rows, factor):
             return _NOT_POSITIVE_DEFINITE
         gains[:, 0] = qu
