@@ -7,7 +7,7 @@ optimum (found by pinbal's solve_push, not timed), which is how pinbal's push la
 20 N s balancing optimum ("17.5 policy"): from the LQR guess a single solve starts falling.
 Both final trajectories are scored with pinbal's problem.cost.
 
-    /work/venv/bin/python bench/solve_vs_crocoddyl.py [--repeats 3] [--max-iterations 300]
+    python bench/solve_vs_crocoddyl.py [--repeats 3] [--max-iterations 300]
 
 Times are the median over the repeats (pinbal's and Crocoddyl's interleaved) of one solve call
 (pinbal: solve(problem, guess); Crocoddyl: SolverBoxFDDP construction + solve), wall time by

@@ -1,18 +1,22 @@
 """The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline."""
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import traceback
 from pathlib import Path
 
 import click
+import numpy as np
 
 from pinbal.body import BUILT_IN_BODIES, load_body
 from pinbal.errors import InputError, Terminated
 from pinbal.problem import DEFAULT_HORIZON
 from pinbal.run import run_push, save_run, write_json
 from viz.command import replay
+
+MAX_HORIZON = 120.0  # s
 
 
 def _common_options(command):
@@ -25,11 +29,12 @@ def _common_options(command):
         click.option("--foot-scale", type=float, default=1.0, show_default=True,
                      help="Foot size relative to the URDF's; scales the ankle torque limit (0.5 = half foot)."),
         click.option("--horizon", type=float, default=DEFAULT_HORIZON, show_default=True,
-                     help="Optimization and simulation horizon, s (the LQR value is the terminal cost)."),
+                     help=f"Optimization and simulation horizon, s, above 0.1 and at most {MAX_HORIZON:g} (the "
+                          "LQR value is the terminal cost; memory and time grow linearly with it)."),
         click.option("--velocity-weight", type=float, default=None,
                      help="Weight of T*|qdot|^2 in the criterion [default: 1 for four_link, else 0]."),
-        click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path),
-                     help="Write the summary as JSON to this file."),
+        click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+                     help="Write the summary as JSON to this file ('-': standard output)."),
         click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
                      help="Save trajectory.npz (t, q, v, tau, K) and summary.json in this folder."),
         click.option("--quiet", is_flag=True, help="No progress lines."),
@@ -43,8 +48,11 @@ def _common_options(command):
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False):
     try:
-        if horizon <= 0.1:
-            raise InputError(f"horizon {horizon} s is too short: use more than 0.1 s")
+        if not 0.1 < horizon <= MAX_HORIZON:
+            raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
+        if velocity_weight is not None and not (np.isfinite(velocity_weight) and velocity_weight >= 0.0):
+            raise InputError(f"velocity weight {velocity_weight} must be finite and non-negative "
+                             "(a negative weight makes the criterion non-convex)")
         body = load_body(body_name, foot_scale)
         progress = None if quiet else (lambda line: click.echo(f"  {line}", err=True))
         run = run_push(body, push, controller, progress=progress, horizon=horizon,
@@ -55,11 +63,14 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
     summary = run.summary
-    click.echo(_human_summary(summary))
+    json_to_stdout = json_path is not None and str(json_path) == "-"
+    click.echo(_human_summary(summary), err=json_to_stdout)  # stdout stays pure JSON with --json -
     if summary.get("converged") is False:
         click.echo(f"pinbal: warning: the final DDP solve did not converge ({summary.get('solver_reason')}); "
                    "the result is the last accepted iterate", err=True)
-    if json_path is not None:
+    if json_to_stdout:
+        click.echo(json.dumps(summary, indent=2))
+    elif json_path is not None:
         write_json(json_path, summary)
     if out_dir is not None:
         save_run(run, out_dir)
@@ -83,13 +94,18 @@ def _human_summary(s: dict) -> str:
     )
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
-def cli():
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, invoke_without_command=True)
+@click.version_option(package_name="pinbal", prog_name="pinbal")
+@click.pass_context
+def cli(context):
     """pinbal: optimal-control balance of jointed bodies (Atkeson & Stephens 2007).
 
     A body standing on a foot is pushed at mid-torso; one quadratic criterion, optimized by
-    box-DDP over Pinocchio's dynamics, chooses the ankle, hip, squat or arm strategy.
+    box-DDP over Pinocchio's dynamics with the joint bounds as constraints, chooses the ankle,
+    hip, squat or arm strategy.
     """
+    if context.invoked_subcommand is None:
+        click.echo(context.get_help())
 
 
 @cli.command()

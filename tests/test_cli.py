@@ -54,7 +54,7 @@ def test_a_user_urdf_runs(tmp_path):
     (["--push", "nan"], "not a finite number"),
     (["--push", "1e6"], "not a finite number within"),
     (["--foot-scale", "0"], "foot scale 0.0 is outside"),
-    (["--horizon", "0"], "horizon 0.0 s is too short"),
+    (["--horizon", "0"], "horizon 0.0 s is outside (0.1, 120] s"),
 ])
 def test_bad_input_is_one_line_and_status_2(args, message):
     result = pinbal("solve", *args)
@@ -84,3 +84,39 @@ def test_non_conforming_urdf_is_named(tmp_path, mutate, message):
     assert result.returncode == 2, result.stderr
     assert message in result.stderr and str(urdf) in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_version_and_bare_pinbal_show_help_and_succeed():
+    version = pinbal("--version")
+    assert version.returncode == 0 and "pinbal, version" in version.stdout
+    bare = pinbal()
+    assert bare.returncode == 0 and "Usage:" in bare.stdout and "solve" in bare.stdout
+
+
+def test_json_dash_prints_pure_json_on_stdout():
+    result = pinbal("lqr", "--body", "two_link", "--push", "5", "--json", "-", "--quiet")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)  # the human summary went to stderr
+    assert summary["controller"] == "lqr" and summary["stops_reached"] == [] and summary["stop_impulse"] == 0.0
+    assert "balances" in result.stderr
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("--velocity-weight", "-1", "non-negative"),
+    ("--velocity-weight", "inf", "finite"),
+    ("--horizon", "1e6", "outside"),
+    ("--horizon", "0.05", "outside"),
+])
+def test_option_bounds_are_one_line_and_status_2(option, value, words):
+    result = pinbal("lqr", "--push", "5", option, value)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("pinbal: error:") and words in result.stderr
+
+
+def test_outputs_follow_the_umask(tmp_path):
+    result = subprocess.run(["sh", "-c", f"umask 022 && {sys.executable} -m pinbal.cli lqr --push 5 --quiet "
+                                         f"--json {tmp_path / 's.json'} --out {tmp_path / 'out'}"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    for path in (tmp_path / "s.json", tmp_path / "out" / "trajectory.npz", tmp_path / "out" / "summary.json"):
+        assert path.stat().st_mode & 0o777 == 0o644, path
