@@ -257,11 +257,13 @@ def evaluate(results: list[dict]) -> list[dict]:
         ok = hf == 22.5 and hb == 22.5
         rows = data.select("four_link", 1.0, "ddp", 1) + data.select("four_link", 1.0, "ddp", -1)
         large = [r for r in rows if abs(r["push"]) >= 20.0]
+        beyond = [f"{label} {h:g}" for label, h in (("forward", hf), ("backward", hb)) if (h or 0) > 22.5]
         note = "" if ok else (
-            "the plans keep the state bounds as constraints (no stop impulse); closed loops at the largest "
+            ("the constrained optimum handles more than the paper reports (" + ", ".join(beyond) + " N s; grid to 25). "
+             if beyond else "")
+            + "The plans keep the state bounds as constraints (no stop impulse); closed loops at the largest "
             "pushes that reach a stop: " + _stops_text(large)
-            + ". The paper does not say what failed beyond 22.5; a push the optimum handles beyond the paper's "
-            "is reported as measured. Not tuned")
+            + ". The paper does not say what failed beyond 22.5. Not tuned")
         return _claim("C14", "largest pushes handled: 22.5 forward and 22.5 backward",
                       f"ddp handles {_fmt(hf)} forward, {_fmt(hb)} backward (grid to 25)", ok, note)
     need("C14", "four-link largest pushes", "four_link", 1.0, c14)
@@ -320,10 +322,18 @@ def evaluate(results: list[dict]) -> list[dict]:
         ok = last is not None and abs(last["push"]) == 15.0 and last["strategy"] == "squat"
         fallen = [r for r in data.select("four_link", 0.5, "ddp", 1) if r["falls"]]
         squats = [f"{r['push']:+g}" for r in fallen if r["strategy"] == "squat"]
-        note = "" if ok else (
-            f"the best trajectories found from {_fmt(abs(fallen[0]['push']) if fallen else None)} N s on fall "
-            f"(squat-labelled: {', '.join(squats) or 'none'}). Searched: the ladder with step halving, saturated "
-            "pulses on every joint, random starts, exchange from neighbours' policies and controls. Not tuned")
+        labels = ", ".join(f"{abs(r['push']):g}:{r['strategy']}" for r in rows)
+        if ok:
+            note = ""
+        elif last is not None and abs(last["push"]) > 15.0:
+            note = (f"the constrained optimum handles more than the paper reports: the largest balanced forward "
+                    f"push on the half foot is {abs(last['push']):g} N s, the paper's is 15 (labels of the balanced "
+                    f"pushes: {labels})")
+        else:
+            note = (f"the best trajectories found from {_fmt(abs(fallen[0]['push']) if fallen else None)} N s on fall "
+                    f"(squat-labelled: {', '.join(squats) or 'none'}). Searched: the ladder with step halving, "
+                    "multiple-shooting seeds, saturated pulses on every joint, random starts, exchange from "
+                    "neighbours. Not tuned")
         return _claim("C18", "half foot: the largest forward push (15) shows a squat",
                       f"largest balanced {abs(last['push']):g} labelled {last['strategy']}" if last else "none balanced", ok,
                       note)

@@ -17,6 +17,7 @@ from pinbal.run import run_push, save_run, write_json
 from viz.command import replay
 
 MAX_HORIZON = 120.0  # s
+SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm"}  # F: falls
 
 
 def _common_options(command):
@@ -154,7 +155,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
             rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: abs(r["push"]))
             fall = next((r["push"] for r in rows if r["falls"]), None)
             sat = next((r["push"] for r in rows if r["ankle_saturated"]), None)
-            labels = " ".join(f"{abs(r['push']):g}:{'F' if r['falls'] else r['strategy'][0]}" for r in rows)
+            labels = " ".join(f"{abs(r['push']):g}:{'F' if r['falls'] else SHORT_LABELS[r['strategy']]}" for r in rows)
             caught = " ".join(f"{abs(r['push']):g}" for r in rows if r["stops_reached"])
             click.echo(f"{result['body']} foot {result['foot']:g} {'fwd' if result['direction'] > 0 else 'bwd'} "
                        f"{controller}: saturates {sat}, falls {fall}; {labels}"

@@ -39,7 +39,7 @@ from solvers.boxddp import Guess, Solution
 GRID_STEP = 2.5  # N s
 SCREEN_ITERATIONS = 15
 PULSE_SECONDS = 0.1
-MAX_ITERATIONS = 300
+MAX_ITERATIONS = 500  # inner iterations over all outer ones: the augmented Lagrangian needs several
 MAX_HALVINGS = 3
 FALLING_ITERATIONS = 30  # iterating longer has not turned a falling candidate into a balance
 FEASIBLE = 1e-6  # rad: the largest bound violation of an accepted plan

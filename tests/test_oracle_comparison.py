@@ -93,7 +93,11 @@ def test_two_link_backward_falls_at_20_and_the_oracle_finds_no_plan():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("foot", [1.0, 0.5])
-@pytest.mark.parametrize("direction", [1, -1])
-def test_four_link_balances_every_grid_push_the_oracle_balances(foot, direction):
-    assert_agrees(compare(load_body("four_link", foot), grid_pushes(direction)))
+@pytest.mark.parametrize("foot, largest", [(1.0, 22.5), (0.5, 15.0), (0.5, -15.0)])
+def test_four_link_balances_where_the_first_search_found_only_falls(foot, largest):
+    """The ladder up to the pushes where the search before multiple shooting found only falls
+    (full foot +22.5; half foot +12.5, +15 and -15): every grid push on the way balances at the
+    oracle's cost. The whole grid of a full reproduction is compared by bench/oracle_table.py."""
+    direction = int(np.sign(largest))
+    pushes = [p for p in grid_pushes(direction) if abs(p) <= abs(largest) + 1e-9]
+    assert_agrees(compare(load_body("four_link", foot), pushes))
