@@ -13,7 +13,10 @@ does not fall (the cheapest when all fall), keeping the best:
 - the LQR closed loop (the natural cold start),
 - the LQR plan on the linearised model as a multiple-shooting start (``lqr_plan_guess``: it never
   tips over, so its states are a balanced shape; the direct-transcription oracle of the tests
-  starts from it too),
+  starts from it too), screened twice: from the augmented Lagrangian's usual first penalty and
+  from a stiff one (STIFF_PENALTY; the first penalty steers which local optimum a solve reaches:
+  on the four-link half foot at +17.5 N s the stiff start reaches the oracle's optimum, 90.3185,
+  the usual one another, 91.6604),
 - for every joint and both signs, a saturated torque pulse of PULSE_SECONDS followed by the LQR
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
   above fall and the step can no longer be halved.
@@ -43,6 +46,7 @@ MAX_ITERATIONS = 500  # inner iterations over all outer ones: the augmented Lagr
 MAX_HALVINGS = 3
 FALLING_ITERATIONS = 30  # iterating longer has not turned a falling candidate into a balance
 FEASIBLE = 1e-6  # rad: the largest bound violation of an accepted plan
+STIFF_PENALTY = 1e3  # the stiff start of the LQR plan's second screen
 
 
 @dataclass(frozen=True)
@@ -111,8 +115,12 @@ NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_gu
 
 
 def _screen(problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None) -> dict[str, Solution]:
-    return {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, SCREEN_ITERATIONS)
-            for name, guess in guesses.items()}
+    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, SCREEN_ITERATIONS)
+                for name, guess in guesses.items()}
+    if "lqr plan" in guesses:
+        screened["lqr plan, stiff"] = solve_constrained(problem, guesses["lqr plan"], penalty=STIFF_PENALTY,
+                                                        max_iterations=SCREEN_ITERATIONS)
+    return screened
 
 
 def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float]:
