@@ -140,7 +140,7 @@ cli.add_command(replay)
 def reproduce(out_dir, quick, bodies, jobs, no_figures):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
-    Measured on 2 cores: the full run about 13 minutes, --quick about 2, --body one_link about 1.
+    Measured on 2 cores: the full run 11 to 20 minutes, --body one_link about 1.
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
     SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only."""
