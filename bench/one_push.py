@@ -6,7 +6,8 @@ medians.
 
 Each push is solved from scratch (no library, no cache), in this process, one after another; the
 compiled backward pass is loaded by one untimed solve first. The cost and whether the plan falls
-are printed beside the time, so a faster run can be checked for the same results.
+are printed beside the time (``plan``: balances, falls, or infeasible: no plan meets the bounds),
+so a faster run can be checked for the same results.
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ def main() -> None:
     parser.add_argument("--largest", type=float, default=25.0)
     args = parser.parse_args()
     solve_push(load_body("two_link"), 2.5)  # numba's cache
-    print(f"{'body':10} {'foot':>4} {'push':>7} {'seconds':>8} {'solves':>6} {'falls':>5} {'cost':>12}")
+    print(f"{'body':10} {'foot':>4} {'push':>7} {'seconds':>8} {'solves':>6} {'plan':>10} {'cost':>12}")
     medians = []
     for name in args.bodies:
         for foot in (1.0, 0.5):
@@ -36,8 +37,9 @@ def main() -> None:
                     started = time.perf_counter()
                     optimum = solve_push(body, push)
                     times.append(time.perf_counter() - started)
-                    falls = rank(optimum.problem, optimum.solution)[0]
-                    print(f"{name:10} {foot:4g} {push:+7.2f} {times[-1]:8.2f} {optimum.solves:6d} {str(falls):>5} "
+                    falls, infeasible, _ = rank(optimum.problem, optimum.solution)
+                    plan = "falls" if falls else ("infeasible" if infeasible else "balances")
+                    print(f"{name:10} {foot:4g} {push:+7.2f} {times[-1]:8.2f} {optimum.solves:6d} {plan:>10} "
                           f"{optimum.solution.cost:12.6f}", flush=True)
             medians.append((name, foot, statistics.median(times), max(times)))
     print()
