@@ -340,6 +340,38 @@ def _accepted(actual: float, expected: float, gapped: bool, tolerance: float) ->
     return actual >= ACCEPT_RATIO * expected
 
 
+def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, mu: float, k_warm):
+    """The backward pass at the smallest mu (raised by MU_FACTOR) where Quu + mu I is positive
+    definite: (backward, mu, None), or (None, mu, reason) when proxsuite fails or mu overflows."""
+    while True:
+        try:
+            return _backward(problem, derivatives, us, gaps, mu, k_warm), mu, None
+        except _NotPositiveDefinite:
+            mu *= MU_FACTOR
+            if mu > MU_MAX:
+                return None, mu, "regularisation overflow (Quu never positive definite)"
+        except ArithmeticError as error:  # solve_box_qp: proxsuite did not reach its precision
+            return None, mu, str(error)
+
+
+def _line_search(problem: Problem, xs, us, gaps, cost: float, backward, tolerance: float):
+    """The first step size of STEP_SIZES whose finite trial is accepted (the module docstring):
+    (alpha, xs, us, cost), or None."""
+    k, K, Vx, Vxx, dv1, dv2 = backward
+    gapped = bool(np.any(gaps))
+    for alpha in STEP_SIZES:
+        new_xs, new_us = _forward(problem, xs, us, gaps, k, K, alpha)
+        new_cost = problem.cost(new_xs, new_us)
+        if not (np.isfinite(new_cost) and _finite(new_xs, new_us)):
+            continue
+        expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
+        if gapped:
+            expected += _gap_reduction(alpha, gaps, Vx, Vxx, new_xs - xs)
+        if _accepted(cost - new_cost, expected, gapped, tolerance):
+            return alpha, new_xs, new_us, new_cost
+    return None
+
+
 def solve(
     problem: Problem,
     guess: Guess | None = None,
@@ -368,23 +400,9 @@ def solve(
         if bad:
             reason = f"non-finite derivatives ({', '.join(bad)}) at iteration {iteration}"
             break
-        qp_failure = None
-        while True:
-            try:
-                backward = _backward(problem, derivatives, us, gaps, mu, k)
-                break
-            except _NotPositiveDefinite:
-                mu *= MU_FACTOR
-                if mu > MU_MAX:
-                    break
-            except ArithmeticError as error:  # solve_box_qp: proxsuite did not reach its precision
-                qp_failure = error
-                break
-        if qp_failure is not None:
-            reason = f"{qp_failure} at iteration {iteration}"
-            break
-        if mu > MU_MAX:
-            reason = "regularisation overflow (Quu never positive definite)"
+        backward, mu, failure = _regularised_backward(problem, derivatives, us, gaps, mu, k)
+        if failure is not None:
+            reason = failure if failure.startswith("regularisation") else f"{failure} at iteration {iteration}"
             break
         if not _finite(*backward):
             reason = f"non-finite backward pass (gains or value function) at iteration {iteration}"
@@ -394,23 +412,15 @@ def solve(
         if not gapped and -(dv1 + 0.5 * dv2) < tolerance:
             converged, reason = True, "expected reduction below tolerance"
             break
-        for alpha in STEP_SIZES:
-            new_xs, new_us = _forward(problem, xs, us, gaps, k, K, alpha)
-            new_cost = problem.cost(new_xs, new_us)
-            if not (np.isfinite(new_cost) and _finite(new_xs, new_us)):
-                continue
-            expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
-            if gapped:
-                expected += _gap_reduction(alpha, gaps, Vx, Vxx, new_xs - xs)
-            if _accepted(cost - new_cost, expected, gapped, tolerance):
-                break
-        else:
+        step = _line_search(problem, xs, us, gaps, cost, backward, tolerance)
+        if step is None:
             mu *= MU_FACTOR
             if mu > MU_MAX:
                 reason = "line search failed at maximal regularisation"
                 break
             continue
-        xs, us, cost, gaps = new_xs, new_us, new_cost, (1.0 - alpha) * gaps
+        alpha, xs, us, cost = step
+        gaps = (1.0 - alpha) * gaps
         history.append(cost)
         mu = max(MU_MIN, mu / MU_FACTOR)
         if callback is not None:
