@@ -169,6 +169,40 @@ def _add_transposed_product(base, a, b, out):
             out[r, col] = s
 
 
+@njit(cache=True)
+def _value_update(qx, qu, qxx, quu, qux, k, K, vx, vxx, dv, quu_k_qu, quu_K_qux):
+    """Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K (symmetrised), into vx
+    and vxx; adds (k'Qu, k'Quu k) to dv. quu_k_qu, quu_K_qux: work arrays."""
+    nx, nu = len(qx), len(qu)
+    for a in range(nu):
+        s = 0.0
+        for b in range(nu):
+            s += quu[a, b] * k[b]
+        dv[0] += k[a] * qu[a]
+        dv[1] += k[a] * s
+        quu_k_qu[a] = s + qu[a]
+        for b in range(nx):
+            s = qux[a, b]
+            for c in range(nu):
+                s += quu[a, c] * K[c, b]
+            quu_K_qux[a, b] = s
+    for a in range(nx):
+        s = qx[a]
+        for c in range(nu):
+            s += K[c, a] * quu_k_qu[c] + qux[c, a] * k[c]
+        vx[a] = s
+        for b in range(nx):
+            s = qxx[a, b]
+            for c in range(nu):
+                s += K[c, a] * quu_K_qux[c, b] + qux[c, a] * K[c, b]
+            vxx[a, b] = s
+    for a in range(nx):
+        for b in range(a):
+            s = 0.5 * (vxx[a, b] + vxx[b, a])
+            vxx[a, b] = s
+            vxx[b, a] = s
+
+
 _DONE, _NOT_POSITIVE_DEFINITE = -1, -2  # _backward_knots' returns other than a knot for proxsuite
 
 
@@ -250,34 +284,7 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
                 cholesky_solve(free_factor, rhs)
                 for a in range(m):
                     K[i, free[a]] = -rhs[a]
-        # value update: Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K
-        for a in range(nu):
-            s = 0.0
-            for b in range(nu):
-                s += quu[a, b] * k[i, b]
-            dv[0] += k[i, a] * qu[a]
-            dv[1] += k[i, a] * s
-            quu_k_qu[a] = s + qu[a]
-            for b in range(nx):
-                s = qux[a, b]
-                for c in range(nu):
-                    s += quu[a, c] * K[i, c, b]
-                quu_K_qux[a, b] = s
-        for a in range(nx):
-            s = qx[a]
-            for c in range(nu):
-                s += K[i, c, a] * quu_k_qu[c] + qux[c, a] * k[i, c]
-            Vx[i, a] = s
-            for b in range(nx):
-                s = qxx[a, b]
-                for c in range(nu):
-                    s += K[i, c, a] * quu_K_qux[c, b] + qux[c, a] * K[i, c, b]
-                Vxx[i, a, b] = s
-        for a in range(nx):
-            for b in range(a):
-                s = 0.5 * (Vxx[i, a, b] + Vxx[i, b, a])
-                Vxx[i, a, b] = s
-                Vxx[i, b, a] = s
+        _value_update(qx, qu, qxx, quu, qux, k[i], K[i], Vx[i], Vxx[i], dv, quu_k_qu, quu_K_qux)
     return _DONE
 
 
