@@ -15,11 +15,12 @@ exchanged between trajectories"):
    neighbour's optimal feedback law (``policy_guess``), from its control sequence played
    open loop (``controls_guess``) and from its states and controls as a multiple-shooting start
    (``states_guess``; these two from balanced neighbours only). The result replaces the start's
-   trajectory when it ranks better (``optimize.rank``: not falling first, then feasible, then cost). Each
-   guess is screened for SCREEN_ITERATIONS iterations and refined (up to EXCHANGE_ITERATIONS)
-   only when the screen already ranks better (falls, then cost; a screen may still have gaps). Every solve keeps the joint bounds as constraints,
-   warm-started with the neighbour's multipliers (``optimize.warm_solve``). Sweeps repeat until one improves nothing (at most
-   ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
+   trajectory when it ranks better (``optimize.rank``: not falling first, then feasible, then
+   cost). Each guess is screened for SCREEN_ITERATIONS iterations and refined (up to
+   EXCHANGE_ITERATIONS) only when the screen already ranks better (falls, then cost; a screen may
+   still have gaps). Every solve keeps the joint bounds as constraints, warm-started with the
+   neighbour's multipliers (``optimize.warm_solve``). Sweeps repeat until one improves nothing
+   (at most ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
    and new falls.
 
 Policy: u(x) = clip(u_i + K_i (x - x_i)) of the library knot i nearest to x over all knots of
