@@ -31,7 +31,7 @@ from pinbal.body import load_body  # noqa: E402
 from pinbal.optimize import lqr_guess, policy_guess, solve_push  # noqa: E402
 from pinbal.problem import BalanceProblem  # noqa: E402
 from pinbal.simulate import falls  # noqa: E402
-from solvers.boxddp import rollout, solve  # noqa: E402
+from pinbal.solvers.boxddp import rollout, solve  # noqa: E402
 
 CASES = (("two_link", 15.0, "lqr"), ("two_link", 20.0, "lqr"), ("four_link", 10.0, "lqr"),
          ("two_link", 20.0, "17.5 policy"))

@@ -48,10 +48,7 @@ class Body:
 def urdf_path_of(body: str | Path) -> Path:
     """The URDF file of a built-in body name, or ``body`` itself as a path."""
     if str(body) in BUILT_IN_BODIES:
-        try:
-            folder = resources.files("pinbal.urdf")  # installed: urdf/ is the package pinbal.urdf
-        except ModuleNotFoundError:  # imported from a source checkout
-            folder = Path(__file__).resolve().parent.parent / "urdf"
+        folder = resources.files("pinbal.urdf")  # the repository's urdf/, installed inside pinbal
         with resources.as_file(folder / f"{body}.urdf") as path:
             return Path(path)
     path = Path(body)

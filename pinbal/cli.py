@@ -14,7 +14,7 @@ from pinbal.body import BUILT_IN_BODIES, load_body
 from pinbal.errors import InputError, Terminated
 from pinbal.problem import DEFAULT_HORIZON
 from pinbal.run import run_push, save_run, write_json
-from viz.command import replay
+from pinbal.viz.command import replay
 
 MAX_HORIZON = 120.0  # s
 SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm"}  # F: falls

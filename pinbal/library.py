@@ -43,7 +43,7 @@ from pinbal.optimize import (
 from pinbal.perturbation import pushed_state
 from pinbal.problem import BOUND_MARGIN, BalanceProblem
 from pinbal.simulate import Controller, falls
-from solvers.boxddp import Guess, Solution
+from pinbal.solvers.boxddp import Guess, Solution
 
 EXCHANGE_ITERATIONS = 100
 MAX_SWEEPS = 3

@@ -21,7 +21,7 @@ does not fall (the cheapest when all fall), keeping the best:
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
   above fall and the step can no longer be halved.
 
-Every solve keeps the joint bounds as constraints (``solvers.augmented_lagrangian``); the
+Every solve keeps the joint bounds as constraints (``pinbal.solvers.augmented_lagrangian``); the
 neighbour's guesses also carry the previous rung's multipliers and penalty. Candidates rank by
 ``rank``: balanced before falling, feasible (bounds met to FEASIBLE rad, no gap left) before
 not, then cost.
@@ -36,8 +36,8 @@ import numpy as np
 from pinbal.body import Body
 from pinbal.problem import BalanceProblem
 from pinbal.simulate import falls
-from solvers.augmented_lagrangian import solve_constrained, violation
-from solvers.boxddp import Guess, Solution
+from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
+from pinbal.solvers.boxddp import Guess, Solution
 
 GRID_STEP = 2.5  # N s
 SCREEN_ITERATIONS = 15

@@ -3,7 +3,7 @@ criterion over a finite horizon, the LQR value x'Px of the same criterion as the
 (the paper's criterion is over an unbounded time; the terminal value stands for the tail), and
 the paper's state bounds as constraints.
 
-Constraints (``solvers.augmented_lagrangian``), at the knots i = 1..N (x_0 is given):
+Constraints (``pinbal.solvers.augmented_lagrangian``), at the knots i = 1..N (x_0 is given):
 
     q_i - (q_upper - m) <= 0,    (q_lower + m) - q_i <= 0,
 
@@ -19,14 +19,14 @@ from pinbal.criterion import Criterion, default_velocity_weight
 from pinbal.dynamics import TIME_STEP, Dynamics
 from pinbal.lqr import upright_lqr
 from pinbal.perturbation import pushed_state
-from solvers.boxddp import Derivatives
+from pinbal.solvers.boxddp import Derivatives
 
 DEFAULT_HORIZON = 4.0  # seconds
 BOUND_MARGIN = 1e-6  # rad
 
 
 class BalanceProblem:
-    """Implements solvers.boxddp.Problem, with constraints, for a pushed body."""
+    """Implements pinbal.solvers.boxddp.Problem, with constraints, for a pushed body."""
 
     def __init__(
         self,

@@ -39,8 +39,8 @@ from pinbal.problem import BalanceProblem
 from pinbal.results import summarise, without_stops
 from pinbal.run import atomic_write, remove_partial_files, write_json
 from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
-from solvers.augmented_lagrangian import violation
-from solvers.boxddp import Solution
+from pinbal.solvers.augmented_lagrangian import violation
+from pinbal.solvers.boxddp import Solution
 
 BODIES = ("one_link", "two_link", "four_link")
 FEET = (1.0, 0.5)
@@ -298,7 +298,7 @@ def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_
     claims = write_claims(out, results)
     figure_paths = []
     if figures:
-        from viz.figures import write_figures
+        from pinbal.viz.figures import write_figures
         figure_paths = write_figures(out, results)
     exchange_rows = [{"body": r["body"], "foot": r["foot"], **entry} for r in results for entry in r["log"]["improvements"]]
     write_json(out / "exchange.json", {"improvements": exchange_rows})

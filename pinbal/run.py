@@ -21,7 +21,7 @@ from pinbal.perturbation import check_push
 from pinbal.problem import BalanceProblem
 from pinbal.results import summarise, without_stops
 from pinbal.simulate import Simulation, feedback_controller, linear_controller, simulate
-from solvers.augmented_lagrangian import violation
+from pinbal.solvers.augmented_lagrangian import violation
 
 CONTROLLERS = ("ddp", "lqr")
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from solvers.boxddp import Derivatives, Guess, Problem, Solution, solve
+from pinbal.solvers.boxddp import Derivatives, Guess, Problem, Solution, solve
 
 PENALTY_START = 10.0
 PENALTY_FACTOR = 10.0

@@ -12,7 +12,7 @@ Backward pass, from V_N = l_N, about the model dx_{i+1} = fx dx_i + fu du_i + d_
 
 k = argmin 0.5 k'(Quu + mu I)k + Qu'k over the box u_lower - u_i <= k <= u_upper - u_i: the
 unconstrained step where it is inside the box, else the KKT point of its active set where the exact
-KKT check holds (``solvers.qp``), else proxsuite; K = -Quu_ff^-1 Qux_f on the free rows (Cholesky
+KKT check holds (``pinbal.solvers.qp``), else proxsuite; K = -Quu_ff^-1 Qux_f on the free rows (Cholesky
 of Quu + mu I and of its free block), zero on the clamped ones; full value update
 
     Vx  = Qx + K'Quu k + K'Qu + Qux'k
@@ -51,7 +51,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
-from solvers.qp import cholesky, cholesky_solve, kkt_point, solve_box_qp_proxsuite
+from pinbal.solvers.qp import cholesky, cholesky_solve, kkt_point, solve_box_qp_proxsuite
 
 ACCEPT_RATIO = 0.1
 ASCENT_RATIO = 2.0  # while gaps are open: accepted rise of the cost over an expected rise

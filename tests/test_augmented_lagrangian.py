@@ -5,7 +5,7 @@ import numpy as np
 import proxsuite
 import pytest
 
-from solvers.augmented_lagrangian import solve_constrained, violation
+from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
 from test_boxddp import LinearQuadratic
 
 
@@ -85,7 +85,7 @@ def test_constrained_ddp_reaches_the_condensed_qp_optimum(seed):
 
 def test_inactive_constraints_change_nothing():
     """Bounds the free optimum never reaches: one outer iteration, box-DDP's own optimum."""
-    from solvers.boxddp import solve
+    from pinbal.solvers.boxddp import solve
 
     problem = BoundedLinearQuadratic(np.random.default_rng(7), bound=1e3)
     free = solve(problem)

@@ -6,8 +6,8 @@ import pytest
 from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
-from solvers.boxddp import STEP_SIZES, Derivatives, Guess, rollout, solve
-from solvers.qp import solve_box_qp
+from pinbal.solvers.boxddp import STEP_SIZES, Derivatives, Guess, rollout, solve
+from pinbal.solvers.qp import solve_box_qp
 
 
 class LinearQuadratic:

@@ -10,7 +10,7 @@ import crocoddyl_reference  # noqa: E402  (tests/ is on sys.path via conftest.py
 from pinbal.body import load_body  # noqa: E402
 from pinbal.optimize import lqr_guess  # noqa: E402
 from pinbal.problem import BalanceProblem  # noqa: E402
-from solvers.boxddp import rollout, solve  # noqa: E402
+from pinbal.solvers.boxddp import rollout, solve  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -28,8 +28,8 @@ from chain_urdf import chain_urdf
 from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
-from solvers.boxddp import Derivatives, Guess, solve
-from solvers.qp import solve_box_qp
+from pinbal.solvers.boxddp import Derivatives, Guess, solve
+from pinbal.solvers.qp import solve_box_qp
 from test_boxddp import LinearQuadratic, riccati
 from test_derivatives import assert_dynamics_derivatives
 

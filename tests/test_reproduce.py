@@ -13,7 +13,7 @@ from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.reproduce import CONTROLLERS, QUICK_OPTIONS, run_task, task_dir
 from pinbal.simulate import falls
-from solvers.boxddp import solve
+from pinbal.solvers.boxddp import solve
 
 
 @pytest.fixture(scope="module")

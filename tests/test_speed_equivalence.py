@@ -1,4 +1,4 @@
-"""The compiled backward pass (solvers.boxddp._backward_knots) against the plain-numpy recursion it
+"""The compiled backward pass (pinbal.solvers.boxddp._backward_knots) against the plain-numpy recursion it
 replaced, kept here as the reference: random problems with clamped knots, knots where the
 active-set guess fails its KKT check (proxsuite's path), gaps, cross terms lux, and a Quu that is
 not positive definite."""
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.linalg.lapack import dpotrf, dpotrs
 
-import solvers.boxddp as boxddp
-from solvers.boxddp import Derivatives, _backward, _NotPositiveDefinite
-from solvers.qp import solve_box_qp
+import pinbal.solvers.boxddp as boxddp
+from pinbal.solvers.boxddp import Derivatives, _backward, _NotPositiveDefinite
+from pinbal.solvers.qp import solve_box_qp
 
 
 def reference_backward(problem, d, us, gaps, mu, k_warm):

@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 from test_viz_replay import run_replay, serving, write_result
-from viz.strobe import write_strobe_html
+from pinbal.viz.strobe import write_strobe_html
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="needs /usr/bin/chromium (apt-get install -y chromium)")

@@ -22,9 +22,9 @@ import pytest
 import umsgpack
 from click.testing import CliRunner
 
-from viz.command import replay
-from viz.replay import Extent, load_result
-from viz.strobe import ROW_GAP, row_offsets, strobe_indices, write_strobe_html
+from pinbal.viz.command import replay
+from pinbal.viz.replay import Extent, load_result
+from pinbal.viz.strobe import ROW_GAP, row_offsets, strobe_indices, write_strobe_html
 
 DURATION, DT = 4.0, 0.01
 # joint angles at the deepest point of the lean: ankle, then hip (two-link) or knee, hip, shoulder
@@ -64,7 +64,7 @@ def commands_at(commands: list[dict], kind: str, pattern: str) -> dict[str, dict
 def serving(result: Path, *options: str):
     """`replay RESULT --serve` in a child process: yields (process, url), then presses Ctrl-C."""
     process = subprocess.Popen(
-        [sys.executable, "-c", "from viz.command import replay; replay()", str(result), "--serve", *options],
+        [sys.executable, "-c", "from pinbal.viz.command import replay; replay()", str(result), "--serve", *options],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = process.stdout.readline()

@@ -10,9 +10,9 @@ import click
 import meshcat
 
 from pinbal.errors import InputError
-from viz.replay import Result, load_result, prepare_scene, show_replay, side_view
-from viz.server import meshcat_server, write_static_html
-from viz.strobe import show_strobe
+from pinbal.viz.replay import Result, load_result, prepare_scene, show_replay, side_view
+from pinbal.viz.server import meshcat_server, write_static_html
+from pinbal.viz.strobe import show_strobe
 
 
 def show(viewer: meshcat.Visualizer, result: Result, speed: float, strobe_dt: float) -> None:

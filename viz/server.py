@@ -2,7 +2,7 @@
 
 meshcat's own server (spawned by ``meshcat.Visualizer()`` or ``meshcat-server``) listens on
 0.0.0.0 and [::]. This module runs meshcat's ZMQ-to-websocket bridge with its web page on the
-loopback address only. ``python -m viz.server [--port P]`` prints ``zmq_url=...`` and
+loopback address only. ``python -m pinbal.viz.server [--port P]`` prints ``zmq_url=...`` and
 ``web_url=...`` (or ``error=...``) on stdout; ``meshcat_server()`` starts it and kills it on exit.
 """
 from __future__ import annotations
@@ -71,7 +71,7 @@ def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
 
     Raises InputError when the port is busy. The server process is killed on exit.
     """
-    command = [sys.executable, "-u", "-m", "viz.server"] + ([] if port is None else ["--port", str(port)])
+    command = [sys.executable, "-u", "-m", "pinbal.viz.server"] + ([] if port is None else ["--port", str(port)])
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         lines = dict(_read_line(process) for _ in range(2))
@@ -84,7 +84,7 @@ def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
 
 def write_static_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
     """Write the viewer's scene (and its animation), atomically, as a self-contained page that opens offline."""
-    from pinbal.run import atomic_write  # not at the top: ``python -m viz.server`` starts without pinocchio
+    from pinbal.run import atomic_write  # not at the top: ``python -m pinbal.viz.server`` starts without pinocchio
 
     path = Path(path)
     try:

@@ -12,7 +12,7 @@ import meshcat
 import meshcat.transformations as tf
 import numpy as np
 
-from viz.replay import (
+from pinbal.viz.replay import (
     Extent,
     Result,
     draw_body,
@@ -23,7 +23,7 @@ from viz.replay import (
     prepare_scene,
     side_view,
 )
-from viz.server import meshcat_server, write_static_html
+from pinbal.viz.server import meshcat_server, write_static_html
 
 FIRST_OPACITY = 0.2  # the first copy's opacity; the last copy is opaque
 ROW_GAP = 0.25  # m of air between neighbouring copies side by side
