@@ -37,20 +37,18 @@ class Dynamics:
         self.dt = dt
         self.n = body.nq
         self.stops = JointStops(body, dt)
-        self._data = body.model.createData()
-        self._q, self._v = slice(0, self.n), slice(self.n, 2 * self.n)  # x = (q, v)
+        self._model, self._data = body.model, body.model.createData()
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return np.asarray(pin.aba(self.body.model, self._data, q, v, tau)).reshape(self.n)
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """One semi-implicit Euler step of the free chain (the plan's model)."""
-        q, v = x[self._q], x[self._v]
-        v_next = v + self.dt * pin.aba(self.body.model, self._data, q, v, u)  # pin.aba: an (n,) array
-        x_next = np.empty(2 * self.n)
-        x_next[self._v] = v_next
-        x_next[self._q] = q + self.dt * v_next
-        return x_next
+        """One semi-implicit Euler step of the free chain (the plan's model); the rollouts' inner
+        loop, so written with as few numpy calls as it takes."""
+        n, dt = self.n, self.dt
+        q, v = x[:n], x[n:]
+        v_next = v + dt * pin.aba(self._model, self._data, q, v, u)  # pin.aba: an (n,) array
+        return np.concatenate((q + dt * v_next, v_next))
 
     def physical_step(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One step stopped at the joint limits, and the stops' impulses (n,; N m s, zero where

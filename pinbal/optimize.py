@@ -21,6 +21,13 @@ does not fall (the cheapest when all fall), keeping the best:
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
   above fall and the step can no longer be halved.
 
+Beyond a rung without a plan (it falls, or no candidate keeps the bounds), the ladder assumes
+that no larger push in that direction has one either: the set of states a body can recover from
+is taken as star-shaped along the push (true of a linear model with convex bounds; the
+direct-transcription oracle found no exception on the paper's grid). Such rungs get a cheap
+search (``beyond_limit``): the neighbour's two guesses and the LQR plan, screened, and the best
+refined for FALLING_ITERATIONS; a balance found there is still reported as one.
+
 Every solve keeps the joint bounds as constraints (``pinbal.solvers.augmented_lagrangian``); the
 neighbour's guesses also carry the previous rung's multipliers and penalty. Candidates rank by
 ``rank``: balanced before falling, feasible (bounds met to FEASIBLE rad, no gap left) before
@@ -160,6 +167,19 @@ def best_of(
     return name, standing[name], solves
 
 
+def beyond_limit(problem: BalanceProblem, previous: Solution) -> tuple[str, Solution, int]:
+    """The cheap search of a rung beyond one without a plan (the module docstring)."""
+    guesses = {name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()}
+    guesses["lqr plan"] = lqr_plan_guess(problem)
+    screened = {name: warm_solve(problem, guess, previous if name in NEIGHBOUR_GUESSES else None, SCREEN_ITERATIONS)
+                for name, guess in guesses.items()}
+    name = min(screened, key=lambda key: rank(problem, screened[key]))
+    best = screened[name]
+    if not best.converged:
+        best = warm_solve(problem, states_guess(best), best, FALLING_ITERATIONS)
+    return name, best, len(screened) + 1
+
+
 def ladder(push: float, step: float = GRID_STEP) -> list[float]:
     """Pushes step, 2 step, ... below |push| (with its sign), then push itself."""
     rungs = [float(np.sign(push) * step * i) for i in range(1, int(abs(push) / step + 1e-9) + 1)]
@@ -177,15 +197,19 @@ def ladder_solutions(
 
     When a rung falls after a balanced one, the step is halved (up to MAX_HALVINGS times) and
     the rungs in between are solved (and yielded) first, so the continuation can follow a
-    strategy whose basin narrows."""
+    strategy whose basin narrows. Once a rung of ``rungs`` has no plan, the later ones get the
+    cheap search ``beyond_limit``."""
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
-    halvings = 0
+    halvings, limit_passed, grid = 0, False, set(rungs)
     while pending:
         rung = pending.pop(0)
         problem = BalanceProblem(body, rung, **problem_options)
-        can_halve = previous is not None and not previous_falls and halvings < MAX_HALVINGS
-        seed, solution, count = best_of(problem, previous, explore=not can_halve)
+        can_halve = previous is not None and not (previous_falls or limit_passed) and halvings < MAX_HALVINGS
+        if limit_passed:
+            seed, solution, count = beyond_limit(problem, previous)
+        else:
+            seed, solution, count = best_of(problem, previous, explore=not can_halve)
         solves += count
         solution_falls, infeasible, _ = rank(problem, solution)  # a non-finite trajectory falls
         if progress is not None:
@@ -198,6 +222,7 @@ def ladder_solutions(
             pending.insert(0, 0.5 * (previous_push + rung))
             continue
         previous, previous_push, previous_falls = solution, rung, solution_falls
+        limit_passed = limit_passed or ((solution_falls or infeasible) and rung in grid)
         yield rung, problem, solution, seed, solves
         solves = 0
 

@@ -36,7 +36,7 @@ PENALTY_FACTOR = 10.0
 PENALTY_MAX = 1e9
 VIOLATION_DECREASE = 0.25
 MAX_OUTER = 20
-STALL_DECREASE, STALLS = 0.9, 3
+STALL_DECREASE, STALLS = 0.9, 2
 
 
 @dataclass
@@ -57,9 +57,7 @@ class _Augmented:
         self.problem, self.multipliers, self.penalty = problem, multipliers, penalty
         self.x0, self.horizon = problem.x0, problem.horizon
         self.u_lower, self.u_upper = problem.u_lower, problem.u_upper
-
-    def step(self, x, u):
-        return self.problem.step(x, u)
+        self.step = problem.step  # the constraints leave the dynamics alone (bound once: the rollouts' inner call)
 
     def _shifted(self, xs, us):
         c = self.problem.constraints(xs, us)

@@ -12,7 +12,8 @@ Backward pass, from V_N = l_N, about the model dx_{i+1} = fx dx_i + fu du_i + d_
 
 k = argmin 0.5 k'(Quu + mu I)k + Qu'k over the box u_lower - u_i <= k <= u_upper - u_i: the
 unconstrained step where it is inside the box, else the KKT point of its active set where the exact
-KKT check holds (``pinbal.solvers.qp``), else proxsuite; K = -Quu_ff^-1 Qux_f on the free rows (Cholesky
+KKT check holds, else of the first other active set that passes it (up to 5 controls), else
+proxsuite (``pinbal.solvers.qp``); K = -Quu_ff^-1 Qux_f on the free rows (Cholesky
 of Quu + mu I and of its free block), zero on the clamped ones; full value update
 
     Vx  = Qx + K'Quu k + K'Qu + Qux'k
@@ -51,7 +52,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
-from pinbal.solvers.qp import cholesky, cholesky_solve, kkt_point, solve_box_qp_proxsuite
+from pinbal.solvers.qp import cholesky, cholesky_solve, kkt_by_enumeration, kkt_point, solve_box_qp_proxsuite
 
 ACCEPT_RATIO = 0.1
 ASCENT_RATIO = 2.0  # while gaps are open: accepted rise of the cost over an expected rise
@@ -266,7 +267,8 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
                 side[a] = 1 if k[i, a] > upper[i, a] else (-1 if k[i, a] < lower[i, a] else 0)
             if inside:
                 clamped[:] = False
-            elif kkt_point(quu_reg, qu, side, lower[i], upper[i], k[i], z):
+            elif kkt_point(quu_reg, qu, side, lower[i], upper[i], k[i], z) or \
+                    kkt_by_enumeration(quu_reg, qu, lower[i], upper[i], k[i], z, side):
                 clamped[:] = side != 0
             else:
                 return i

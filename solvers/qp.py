@@ -9,8 +9,11 @@ An active set fixes the solution: the clamped rows sit on their bounds, the free
 H_ff k_f = -(g_f + H_fc k_c) (Cholesky: H_ff is a principal block of a positive definite H), and
 z = -(H k + g) on the clamped rows. ``solve_box_qp`` first tries the active set of the
 unconstrained minimiser -H^-1 g (the rows it puts outside the box), which is the solution whenever
-its KKT conditions hold (checked exactly); otherwise ``solve_box_qp_proxsuite``: proxsuite's dense
-QP solves the problem and its active set is polished the same way.
+its KKT conditions hold (checked exactly). Otherwise, for up to ENUMERATED_ROWS controls, it tries
+every other active set (``kkt_by_enumeration``, 3^n - 1 of them at most): H is positive definite,
+so the QP has one solution and exactly the active sets that describe it pass the check. Beyond
+that size, or when rounding lets no set pass (a degenerate tie), ``solve_box_qp_proxsuite``:
+proxsuite's dense QP solves the problem and its active set is polished the same way.
 
 The active-set step and its small Cholesky factorisations are compiled (numba, cached on disk):
 box-DDP's backward pass calls them at every knot from its own compiled loop.
@@ -25,6 +28,7 @@ from numba import njit
 
 PRECISION = 1e-10
 ACTIVE_MULTIPLIER = 1e-9  # |z| above this marks an active bound
+ENUMERATED_ROWS = 5  # up to 3^5 - 1 = 242 active sets tried before proxsuite
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,28 @@ def kkt_point(hessian, gradient, side, lower, upper, k, z):
     return ok
 
 
+@njit(cache=True)
+def kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side):
+    """Try every active set but the all-free one (the unconstrained minimiser's, tried first by
+    the callers) and fill k, z and ``side`` (-1 lower, +1 upper, 0 free per row) with the first
+    whose KKT point passes ``kkt_point``; False when there are more than ENUMERATED_ROWS rows or
+    no set passes."""
+    n = len(gradient)
+    if n > ENUMERATED_ROWS:
+        return False
+    all_free = (3**n - 1) // 2  # every base-3 digit 1
+    for code in range(3**n):
+        if code == all_free:
+            continue
+        rest = code
+        for i in range(n):
+            side[i] = rest % 3 - 1  # base-3 digit 0, 1, 2 -> lower, free, upper
+            rest //= 3
+        if kkt_point(hessian, gradient, side, lower, upper, k, z):
+            return True
+    return False
+
+
 def solve_box_qp(
     hessian: np.ndarray, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     warm_start: np.ndarray | None = None,
@@ -121,6 +147,11 @@ def solve_box_qp(
     solution = _on_active_set(hessian, gradient, side, lower, upper)
     if solution is not None:
         return solution
+    n = len(gradient)
+    k, z, side = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    hessian, gradient, lower, upper = (np.ascontiguousarray(a, dtype=float) for a in (hessian, gradient, lower, upper))
+    if kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side):
+        return BoxQPSolution(k=k, z=z, clamped=side != 0)
     return solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start)
 
 

@@ -1,7 +1,7 @@
 """The compiled backward pass (pinbal.solvers.boxddp._backward_knots) against the plain-numpy recursion it
 replaced, kept here as the reference: random problems with clamped knots, knots where the
-active-set guess fails its KKT check (proxsuite's path), gaps, cross terms lux, and a Quu that is
-not positive definite."""
+active-set guess fails its KKT check (solved by enumerating the active sets up to 5 controls, by
+proxsuite beyond), gaps, cross terms lux, and a Quu that is not positive definite."""
 from types import SimpleNamespace
 
 import numpy as np
@@ -10,7 +10,7 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 
 import pinbal.solvers.boxddp as boxddp
 from pinbal.solvers.boxddp import Derivatives, _backward, _NotPositiveDefinite
-from pinbal.solvers.qp import solve_box_qp
+from pinbal.solvers.qp import ENUMERATED_ROWS, _on_active_set, solve_box_qp, solve_box_qp_proxsuite
 
 
 def reference_backward(problem, d, us, gaps, mu, k_warm):
@@ -91,6 +91,7 @@ CASES = [  # nx, nu, bound, coupling, lux, gaps
     (8, 4, 0.3, 0.95, True, True),
     (2, 1, 0.2, 0.0, False, True),
     (6, 3, 1.0, 0.8, True, False),
+    (14, 7, 0.3, 0.95, True, True),  # more controls than ENUMERATED_ROWS: proxsuite's path
 ]
 
 
@@ -108,14 +109,16 @@ def test_compiled_backward_pass_equals_the_numpy_reference(monkeypatch, seed, nx
         assert_same(compiled, reference)
         clamped = np.any(np.isclose(compiled[0], problem.u_lower - us) | np.isclose(compiled[0], problem.u_upper - us), axis=1)
         assert clamped.any() == np.isfinite(bound)
-    if coupling >= 0.9:
+    if nu <= ENUMERATED_ROWS:
+        assert not calls, "a knot took proxsuite's path although its active sets were enumerated"
+    elif coupling >= 0.9:
         assert calls, "no knot took proxsuite's path"
 
 
 def test_the_random_problems_reach_every_path(monkeypatch):
     """Across the cases above: free knots, clamped knots solved by the guess, and proxsuite knots."""
     rng = np.random.default_rng(0)
-    problem, d, us, gaps, k_warm = random_problem(rng, 8, 4, 40, 0.3, 0.95, True, True)
+    problem, d, us, gaps, k_warm = random_problem(rng, 14, 7, 40, 0.3, 0.95, True, True)
     calls = []
     proxsuite_qp = boxddp.solve_box_qp_proxsuite
     monkeypatch.setattr(boxddp, "solve_box_qp_proxsuite", lambda *a, **kw: calls.append(1) or proxsuite_qp(*a, **kw))
@@ -135,3 +138,23 @@ def test_not_positive_definite_raises_as_the_reference():
             backward(problem, d, us, gaps, 1e-9, k_warm)
     big_mu = 1e4  # regularised: positive definite again, both agree
     assert_same(_backward(problem, d, us, gaps, big_mu, k_warm), reference_backward(problem, d, us, gaps, big_mu, k_warm))
+
+
+def test_enumerated_active_sets_solve_the_box_qps_the_guess_misses():
+    """Box QPs whose unconstrained minimiser's active set fails the KKT check: the enumeration's
+    solution equals proxsuite's (polished), and no QP of up to ENUMERATED_ROWS rows is left to it."""
+    rng = np.random.default_rng(5)
+    missed = 0
+    for _ in range(400):
+        n = int(rng.integers(2, ENUMERATED_ROWS + 1))
+        coupling = rng.uniform(0.8, 0.97)
+        H = rng.uniform(0.1, 3.0) * (coupling * np.ones((n, n)) + (1.0 - coupling) * np.eye(n)) + 0.05 * random_pd(rng, n)
+        g, lower, upper = 3.0 * rng.normal(size=n), -rng.uniform(0.05, 1.0, n), rng.uniform(0.05, 1.0, n)
+        free_minimum = -np.linalg.solve(H, g)
+        guess = np.where(free_minimum > upper, 1, np.where(free_minimum < lower, -1, 0))
+        if _on_active_set(H, g, guess, lower, upper) is not None:
+            continue
+        missed += 1
+        np.testing.assert_allclose(solve_box_qp(H, g, lower, upper).k, solve_box_qp_proxsuite(H, g, lower, upper).k,
+                                   rtol=0, atol=1e-12)
+    assert missed > 50
