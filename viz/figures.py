@@ -20,6 +20,7 @@ import pinocchio as pin  # noqa: E402
 
 from pinbal.body import load_body  # noqa: E402
 from pinbal.reproduce import _push_name, task_dir  # noqa: E402
+from pinbal.rows import select_rows  # noqa: E402
 from pinbal.run import atomic_write  # noqa: E402
 from pinbal.viz.strobe import write_strobe_html  # noqa: E402
 
@@ -40,15 +41,8 @@ def _trajectory(out: Path, body: str, foot: float, push: float, controller: str 
         return data["t"], data["q"], data["tau"]
 
 
-def _rows(results, body, foot, controller, direction=None):
-    rows = [r for res in results if res["body"] == body and res["foot"] == foot
-            and (direction is None or res["direction"] == direction) for r in res["rows"]
-            if r["controller"] == controller]
-    return sorted(rows, key=lambda r: r["push"])
-
-
 def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | None:
-    rows = [r for r in _rows(results, body, foot, "ddp", 1) if not r["falls"]]  # the paper plots balances
+    rows = [r for r in select_rows(results, body, foot, "ddp", 1) if not r["falls"]]  # the paper plots balances
     if not rows:
         return None
     joints = rows[0]["joints"]
@@ -79,12 +73,12 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
     feet = sorted({res["foot"] for res in results if res["body"] == body}, reverse=True)
     if not feet:
         return None
-    rows0 = _rows(results, body, feet[0], "ddp")
+    rows0 = select_rows(results, body, feet[0], "ddp")
     joints = rows0[0]["joints"]
     fig, axes = plt.subplots(1, len(joints), figsize=(4 * len(joints), 3.8), squeeze=False)
     for foot, marker in zip(feet, ("o", "s")):
         for controller, style in (("ddp", "-"), ("lqr", ":")):
-            rows = _rows(results, body, foot, controller)
+            rows = select_rows(results, body, foot, controller)
             pushes = np.array([r["push"] for r in rows])
             for j, joint in enumerate(joints):
                 peak = np.array([r["q_max"][j] if abs(r["q_max"][j]) >= abs(r["q_min"][j]) else r["q_min"][j]
@@ -108,7 +102,7 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
 def shoulder_figure(out: Path, results, body: str) -> Path | None:
     """Fig. 14: shoulder angle against time, balanced pushes of both directions, one panel per foot."""
     feet = sorted({res["foot"] for res in results if res["body"] == body}, reverse=True)
-    rows_of = {foot: [r for r in _rows(results, body, foot, "ddp") if not r["falls"]] for foot in feet}
+    rows_of = {foot: [r for r in select_rows(results, body, foot, "ddp") if not r["falls"]] for foot in feet}
     first = next((rows[0] for rows in rows_of.values() if rows), None)
     if first is None or "shoulder" not in first["joints"]:
         return None
@@ -153,7 +147,7 @@ def _segments(body, q):
 def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | None:
     panels = []
     for direction in (1, -1):
-        rows = [r for r in _rows(results, body_name, foot, "ddp", direction) if not r["falls"]]
+        rows = [r for r in select_rows(results, body_name, foot, "ddp", direction) if not r["falls"]]
         if rows:
             panels.append(max(rows, key=lambda r: abs(r["push"])))
     if not panels:
