@@ -13,8 +13,9 @@ from importlib import resources
 from pinbal.claims import four_link, general, lqr_claims, one_link, two_link  # noqa: F401  (they register)
 from pinbal.claims.registry import REGISTRY, evaluate_all as evaluate
 from pinbal.claims.report import headline, write_claims
+from pinbal.claims.tables import results_from_tables
 
-__all__ = ["REGISTRY", "claims_text", "evaluate", "headline", "write_claims"]
+__all__ = ["REGISTRY", "claims_text", "evaluate", "headline", "results_from_tables", "write_claims"]
 
 
 def claims_text() -> str:

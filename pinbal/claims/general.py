@@ -5,9 +5,6 @@ from pinbal.claims.registry import claim
 from pinbal.claims.sweep import Sweep, handles
 from pinbal.rows import direction_label, select_rows
 
-EVERY_ROW = ("ddp+", "ddp-", "lqr+", "lqr-")
-
-
 @claim("C20", "one criterion for all push sizes: the same optimizer and cost produce every strategy",
        reads=("ddp+", "ddp-"))
 def one_criterion_every_strategy(sweep: Sweep):
@@ -18,7 +15,7 @@ def one_criterion_every_strategy(sweep: Sweep):
             "" if ok else "only one strategy appeared")
 
 
-@claim("C21", "a nonlinear controller outperforms LQR with clipped outputs (falls later)", reads=EVERY_ROW)
+@claim("C21", "a nonlinear controller outperforms LQR with clipped outputs (falls later)", reads=("ddp+", "ddp-", "lqr+", "lqr-"))
 def optimized_outlasts_lqr(sweep: Sweep):
     """Per task (body, foot, direction): the largest push handled by ddp and by LQR (0 if none)."""
     handled = []

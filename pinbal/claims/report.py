@@ -17,37 +17,37 @@ def headline(claims: list[dict]) -> str:
     return f"{agree} agree, {len(claims) - agree - unmeasured} disagree, {unmeasured} not measured of {len(claims)} claims."
 
 
+def table(columns: list[str], rows: list[str]) -> list[str]:
+    """A markdown table: the header line, the rule line, then ``rows`` (already formatted)."""
+    return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)] + rows
+
+
+def section(title: str, text: str, columns: list[str], rows: list[str]) -> list[str]:
+    return ["", f"## {title}", "", text, ""] + table(columns, rows)
+
+
 def claims_table(claims: list[dict]) -> list[str]:
-    lines = ["# Claims report", "", headline(claims), "",
-             "| id | paper | measured | agrees | note |", "|---|---|---|---|---|"]
+    rows = []
     for c in claims:
         cells = [c["id"], c["paper"], c["measured"], "yes" if c["agrees"] else "no", c["note"]]
-        lines.append("| " + " | ".join(str(x).replace("|", "/") for x in cells) + " |")
-    return lines
+        rows.append("| " + " | ".join(str(x).replace("|", "/") for x in cells) + " |")
+    return ["# Claims report", "", headline(claims), ""] + table(["id", "paper", "measured", "agrees", "note"], rows)
 
 
 def exchange_table(results: list[dict]) -> list[str]:
-    lines = ["", "## Exchange: pushes the exchange sweeps improved", "",
-             "Each row: a start whose trajectory a neighbour's warm start (`policy`: the closed-loop rollout "
-             "of its feedback law; `controls`: its controls open loop) improved over what the continuation "
-             "ladder (or a random start's own solve) had found.", "",
-             "| body | foot | push | from neighbour | guess | sweep | cost before | cost after | fell before | falls after |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for result in results:
-        for e in result["log"]["improvements"]:
-            lines.append(f"| {result['body']} | {result['foot']:g} | {e['push']:+g} | {e['neighbour']:+g} | "
-                         f"{e['guess']} | {e['sweep']} | "
-                         f"{e['old_cost']:.6g} | {e['new_cost']:.6g} | {e['old_falls']} | {e['new_falls']} |")
-    return lines
+    rows = [f"| {result['body']} | {result['foot']:g} | {e['push']:+g} | {e['neighbour']:+g} | {e['guess']} | "
+            f"{e['sweep']} | {e['old_cost']:.6g} | {e['new_cost']:.6g} | {e['old_falls']} | {e['new_falls']} |"
+            for result in results for e in result["log"]["improvements"]]
+    return section("Exchange: pushes the exchange sweeps improved",
+                   "Each row: a start whose trajectory a neighbour's warm start (`policy`: the closed-loop rollout "
+                   "of its feedback law; `controls`: its controls open loop) improved over what the continuation "
+                   "ladder (or a random start's own solve) had found.",
+                   ["body", "foot", "push", "from neighbour", "guess", "sweep", "cost before", "cost after",
+                    "fell before", "falls after"], rows)
 
 
 def library_table(results: list[dict]) -> list[str]:
-    lines = ["", "## Library policy against the optimum", "",
-             "Closed-loop paper cost of the nearest-knot library policy over the optimized trajectory's "
-             "open-loop cost, on pushes whose optimized trajectory balances open loop. `library`: the push's own "
-             "trajectory is in the library; `library_loo`: it is left out.", "",
-             "| body | foot | direction | policy | pushes | balanced | median cost ratio | worst cost ratio |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = []
     for result in results:
         for policy in ("library", "library_loo"):
             rows = [r for r in result["rows"] if r["controller"] == policy and r.get("open_loop_cost", 0) > 0
@@ -58,28 +58,32 @@ def library_table(results: list[dict]) -> list[str]:
             lines.append(f"| {result['body']} | {result['foot']:g} | {direction_label(result['direction'])} | "
                          f"{policy} | {len(rows)} | {sum(not r['falls'] for r in rows)} | {np.median(ratios):.3f} | "
                          f"{max(ratios):.3g} |")
-    return lines
+    return section("Library policy against the optimum",
+                   "Closed-loop paper cost of the nearest-knot library policy over the optimized trajectory's "
+                   "open-loop cost, on pushes whose optimized trajectory balances open loop. `library`: the push's "
+                   "own trajectory is in the library; `library_loo`: it is left out.",
+                   ["body", "foot", "direction", "policy", "pushes", "balanced", "median cost ratio",
+                    "worst cost ratio"], lines)
 
 
 def stops_table(results: list[dict]) -> list[str]:
     """Every closed loop that a joint stop caught, and whether the same controller falls without
     the stops (then the stop saved it)."""
-    lines = ["", "## Joint stops in the closed loops", "",
-             "Plans keep the joint bounds as constraints, so a plan's own closed loop (`ddp`) never needs a "
-             "stop. The stops are the body's physics in the simulation; these closed loops reached one. "
-             "`falls without stops`: the same controller on the model without stops.", "",
-             "| body | foot | push | controller | stops reached | stop impulse (N m s) | falls | falls without stops |",
-             "|---|---|---|---|---|---|---|---|"]
     rows = [r for result in results for r in result["rows"] if r.get("stops_reached")]
-    for r in sorted(rows, key=lambda r: (r["body"], -r["foot_scale"], r["controller"], r["push"])):
-        lines.append(f"| {r['body']} | {r['foot_scale']:g} | {r['push']:+g} | {r['controller']} | "
-                     f"{', '.join(r['stops_reached'])} | {r['stop_impulse']:.4g} | {r['falls']} | "
-                     f"{r.get('falls_without_stops', '')} |")
+    lines = [f"| {r['body']} | {r['foot_scale']:g} | {r['push']:+g} | {r['controller']} | "
+             f"{', '.join(r['stops_reached'])} | {r['stop_impulse']:.4g} | {r['falls']} | "
+             f"{r.get('falls_without_stops', '')} |"
+             for r in sorted(rows, key=lambda r: (r["body"], -r["foot_scale"], r["controller"], r["push"]))]
     saved = [f"{r['body']} foot {r['foot_scale']:g} {r['push']:+g}" for r in rows
              if r["controller"] == "lqr" and not r["falls"] and r.get("falls_without_stops")]
-    lines += ["", "LQR results that a stop saved (balanced with the stops, falls without): "
-              + (", ".join(saved) if saved else "none") + "."]
-    return lines
+    return section("Joint stops in the closed loops",
+                   "Plans keep the joint bounds as constraints, so a plan's own closed loop (`ddp`) never needs a "
+                   "stop. The stops are the body's physics in the simulation; these closed loops reached one. "
+                   "`falls without stops`: the same controller on the model without stops.",
+                   ["body", "foot", "push", "controller", "stops reached", "stop impulse (N m s)", "falls",
+                    "falls without stops"], lines) + [
+        "", "LQR results that a stop saved (balanced with the stops, falls without): "
+        + (", ".join(saved) if saved else "none") + "."]
 
 
 def write_claims(out: Path, results: list[dict]) -> list[dict]:
