@@ -3,8 +3,8 @@
 Tasks are (body, foot scale, direction). Each task writes into OUT/cache/<body>_foot<f>/<dir>/:
 
 - ``library.npz`` and ``exchange_log.json``: the trajectory library after the exchange sweeps;
-- ``<push>_<controller>.json`` per push and controller, and ``<push>_<controller>.npz`` (t, q,
-  tau of the simulated closed loop), written atomically as soon as computed. A rerun reuses
+- ``<push>_<controller>.json`` per push and controller, and ``<push>_<controller>.npz`` (the
+  simulated closed loop, ``pinbal.trajectory_file``; docs/outputs.md), written atomically as soon as computed. A rerun reuses
   every readable cache entry and recomputes missing or corrupt ones.
 
 Interrupted (Ctrl-C, or SIGTERM through ``pinbal.cli``), the pool's workers are killed at once
@@ -41,6 +41,7 @@ from pinbal.run import atomic_write, remove_partial_files, write_json
 from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
 from pinbal.solvers.augmented_lagrangian import violation
 from pinbal.solvers.boxddp import Solution
+from pinbal.trajectory_file import read_trajectory, write_trajectory
 
 BODIES = ("one_link", "two_link", "four_link")
 FEET = (1.0, 0.5)
@@ -66,19 +67,14 @@ def _read_summary(path: Path) -> dict | None:
         data = json.loads(path.read_text())
         if not all(key in data for key in SUMMARY_KEYS):
             return None
-        with np.load(path.with_suffix(".npz")) as arrays:
-            arrays["q"], arrays["tau"], arrays["t"]
+        read_trajectory(path.with_suffix(".npz"))
         return data
     except Exception:  # missing, truncated or corrupt: recompute
         return None
 
 
 def _write_summary(path: Path, summary: dict, sim) -> None:
-    def write_npz(tmp: Path) -> None:
-        with open(tmp, "wb") as stream:
-            np.savez(stream, t=sim.t, q=sim.q, tau=sim.us, body=np.array(summary["body"]),
-                     push=np.array(summary["push"]), foot_scale=np.array(summary["foot_scale"]))
-    atomic_write(path.with_suffix(".npz"), write_npz)
+    atomic_write(path.with_suffix(".npz"), lambda tmp: write_trajectory(tmp, sim, summary))
     write_json(path, summary)
 
 

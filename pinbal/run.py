@@ -22,6 +22,7 @@ from pinbal.problem import BalanceProblem
 from pinbal.results import summarise, without_stops
 from pinbal.simulate import Simulation, feedback_controller, linear_controller, simulate
 from pinbal.solvers.augmented_lagrangian import violation
+from pinbal.trajectory_file import write_trajectory
 
 CONTROLLERS = ("ddp", "lqr")
 
@@ -100,16 +101,6 @@ def write_json(path: Path, data: dict) -> None:
 
 
 def save_run(run: Run, folder: Path) -> None:
-    """folder/trajectory.npz (t, q, v, tau, K, body, push, foot_scale) and folder/summary.json."""
-    sim, summary = run.simulation, run.summary
-
-    def write_npz(tmp: Path) -> None:
-        with open(tmp, "wb") as stream:
-            np.savez(
-                stream, t=sim.t, q=sim.q, v=sim.v, tau=sim.us, K=run.gains,
-                body=np.array(summary["body"]), push=np.array(summary["push"]),
-                foot_scale=np.array(summary["foot_scale"]),
-            )
-
-    atomic_write(folder / "trajectory.npz", write_npz)
-    write_json(folder / "summary.json", summary)
+    """folder/trajectory.npz (``pinbal.trajectory_file``, with K) and folder/summary.json."""
+    atomic_write(folder / "trajectory.npz", lambda tmp: write_trajectory(tmp, run.simulation, run.summary, run.gains))
+    write_json(folder / "summary.json", run.summary)

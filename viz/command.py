@@ -10,18 +10,21 @@ import click
 import meshcat
 
 from pinbal.errors import InputError
-from pinbal.viz.replay import Result, load_result, prepare_scene, show_replay, side_view
+from pinbal.viz.overlay import Page
+from pinbal.viz.replay import Result, link_colours, load_result, prepare_scene, show_replay, side_view
 from pinbal.viz.server import meshcat_server, write_static_html
 from pinbal.viz.strobe import show_strobe
 
 
-def show(viewer: meshcat.Visualizer, result: Result, speed: float, strobe_dt: float) -> None:
-    """The whole scene: the replay on the left, the strobe views (unless strobe_dt is 0) beside and below."""
+def show(viewer: meshcat.Visualizer, result: Result, page: Page, speed: float, strobe_dt: float) -> None:
+    """The whole scene: the replay on the left, the strobe views (unless strobe_dt is 0) beside and
+    below; ``page`` collects the overlay's labels and clock."""
     prepare_scene(viewer)
-    extent = show_replay(viewer, result, speed)
+    extent = show_replay(viewer, result, page, speed)
     if strobe_dt > 0:
-        extent = show_strobe(viewer, result, strobe_dt, beside=extent)
+        extent = show_strobe(viewer, result, page, strobe_dt, beside=extent)
     side_view(viewer, extent)
+
 
 
 @click.command()
@@ -44,7 +47,9 @@ def replay(result: Path, strobe_dt: float, serve: bool, html_path: Path | None, 
     RESULT is a result directory (from `pinbal solve --out DIR`) or its trajectory.npz. The page
     shows the body from the side (it faces +x, to the right) with the push as a red arrow at t = 0:
     the replay, looping, on the left; copies every --strobe seconds, fading in with time, overlaid
-    to its right and side by side below.
+    to its right and side by side below, each with its time. A title names the body, push, foot
+    and controller; play/pause, a time scrubber and readout, a legend of link colours and a scale
+    in metres lie over the scene. The result's URDF is stored in it: it replays from anywhere.
 
     \b
     Examples:
@@ -55,14 +60,16 @@ def replay(result: Path, strobe_dt: float, serve: bool, html_path: Path | None, 
         loaded = load_result(result)
         with meshcat_server(port) as server:
             viewer = server.visualizer()
-            show(viewer, loaded, speed, strobe_dt)
+            page = Page(loaded.title, link_colours(loaded.body))
+            show(viewer, loaded, page, speed, strobe_dt)
+            server.set_overlay(page.html())
             if html_path is not None:
-                click.echo(f"wrote {write_static_html(viewer, html_path)}")
+                click.echo(f"wrote {write_static_html(viewer, html_path, page.html())}")
             if serve or html_path is None:
                 click.echo(f"replay of {loaded.source} at {server.web_url} (Ctrl-C to stop)")
                 _serve_until_interrupted()
     except InputError as error:
-        click.echo(str(error), err=True)
+        click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
 
 

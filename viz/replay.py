@@ -6,9 +6,9 @@ the right and z is up) on a white background, with a grey ground line under the 
 from __future__ import annotations
 
 import math
+import tempfile
 import xml.etree.ElementTree as ElementTree
-import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import meshcat
@@ -21,30 +21,52 @@ from pinocchio.visualize import MeshcatVisualizer
 
 from pinbal.body import Body, load_body
 from pinbal.errors import InputError
+from pinbal.trajectory_file import read_trajectory
+from pinbal.viz.overlay import Clock, Page
 
 TRAJECTORY_FILE = "trajectory.npz"
-REQUIRED_KEYS = ("t", "q", "body", "foot_scale", "push")
 ARROW_COLOUR = 0xD62728
 GROUND_COLOUR = 0x9A9A9A
+SCALE_COLOUR = 0x333333
+SCALE_STEP = 0.5  # m between the ground scale's ticks
+# links without a <material>: distinct colours, none of them the arrow's red or the ground's grey
+LINK_PALETTE = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.58, 0.4, 0.74),
+                (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81))
 LINK_MARGIN = 0.06  # m beyond the joint and frame origins: the links' radius and a little air
 FOOT_BOTTOM = -0.04  # m: the URDF foot box is 4 cm thick under the ankle
+LABEL_DROP = 0.08  # m from the foot's bottom down to the labels under the ground
+LABEL_ROOM = 0.15  # m the view keeps under the lowest ground for its labels
+TITLE_ROOM = 0.2  # of the scene's height the view keeps above it for the overlay
 ARROW_SHOWN = 0.5  # s of trajectory time during which the replay shows the push arrow
 FINAL_HOLD = 1.0  # s of playback the replay holds the last pose before it loops
 
 
 @dataclass(frozen=True)
 class Result:
-    """A saved trajectory: times t (N+1,), configurations q (N+1, n), the body and the push (N s)."""
+    """A saved trajectory: times t (N+1,), configurations q (N+1, n), the body, the push (N s) and
+    the controller. The body is loaded from the URDF text inside the file, written to a temporary
+    folder that lives as long as this object."""
 
     source: Path
     body: Body
     t: np.ndarray
     q: np.ndarray
     push: float
+    controller: str
+    urdf_folder: tempfile.TemporaryDirectory = field(repr=False, compare=False)
+
+    @property
+    def title(self) -> str:
+        """Body, push, foot and controller, as the page's title shows them."""
+        scale = self.body.foot_scale
+        foot = {1.0: "full foot", 0.5: "half foot"}.get(scale, f"foot x{scale:g}")
+        controller = self.controller or "controller not recorded"
+        return f"{self.body.name}: push {self.push:+g} N s, {foot}, {controller}"
 
 
 def load_result(path: str | Path) -> Result:
-    """Load a result directory (holding trajectory.npz) or the .npz file itself.
+    """Load a result directory (holding trajectory.npz) or the .npz file itself, its body from
+    the URDF stored inside (the original URDF may be gone).
 
     Raises InputError naming the file and what is wrong with it.
     """
@@ -53,33 +75,17 @@ def load_result(path: str | Path) -> Result:
     if not npz.is_file():
         where = f"{path} has no {TRAJECTORY_FILE}" if path.is_dir() else f"{path} does not exist"
         raise InputError(f"cannot replay: {where} (give a result directory or its {TRAJECTORY_FILE})")
-    arrays = _read_npz(npz)
-    missing = [key for key in REQUIRED_KEYS if key not in arrays]
-    if missing:
-        raise InputError(f"{npz}: not a pinbal result, it lacks {', '.join(missing)}")
+    trajectory = read_trajectory(npz)
+    folder = tempfile.TemporaryDirectory(prefix="pinbal-replay-")
+    urdf = Path(folder.name) / f"{Path(trajectory.body).stem}.urdf"
+    urdf.write_text(trajectory.urdf, encoding="utf-8")
     try:
-        t = np.asarray(arrays["t"], dtype=float)
-        q = np.asarray(arrays["q"], dtype=float)
-        push = float(arrays["push"])
-        foot_scale = float(arrays["foot_scale"])
-    except (TypeError, ValueError) as error:
-        raise InputError(f"{npz}: malformed result ({error})") from error
-    try:
-        body = load_body(str(arrays["body"]), foot_scale)
+        body = load_body(urdf, trajectory.foot_scale)
     except InputError as error:
-        raise InputError(f"{npz}: {error}") from error
-    _check_trajectory(npz, body, t, q)
-    return Result(source=npz, body=body, t=t, q=q, push=push)
-
-
-def _read_npz(npz: Path) -> dict[str, np.ndarray]:
-    if not zipfile.is_zipfile(npz):
-        raise InputError(f"{npz}: not an .npz file (it is not a zip archive)")
-    try:
-        with np.load(npz, allow_pickle=False) as data:
-            return {key: data[key] for key in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as error:
-        raise InputError(f"{npz}: not a readable .npz result ({error})") from error
+        raise InputError(f"{npz}: {str(error).replace(str(urdf), 'its stored URDF')}") from error
+    _check_trajectory(npz, body, trajectory.t, trajectory.q)
+    return Result(source=npz, body=body, t=trajectory.t, q=trajectory.q, push=trajectory.push,
+                  controller=trajectory.controller, urdf_folder=folder)
 
 
 def _check_trajectory(npz: Path, body: Body, t: np.ndarray, q: np.ndarray) -> None:
@@ -109,32 +115,70 @@ class Extent:
 
 
 def extent_of(body: Body, qs: np.ndarray) -> Extent:
-    """The rectangle holding the body, foot included, at every configuration of ``qs``."""
-    data = body.model.createData()
-    points = []
+    """The rectangle holding the body, foot included, at every configuration of ``qs``: its frames'
+    origins LINK_MARGIN wide and the corners of its visual shapes' bounding boxes."""
+    geometry = visual_model(body)
+    data, placements = body.model.createData(), geometry.createData()
+    corners = [_box_corners(item) for item in geometry.geometryObjects]
+    frames, shapes = [], []
     for q in qs:
         pin.framesForwardKinematics(body.model, data, q)
-        points.extend(frame.translation for frame in data.oMf)
-    points = np.array(points)
+        pin.updateGeometryPlacements(body.model, data, geometry, placements)
+        frames.extend(frame.translation for frame in data.oMf)
+        shapes.extend(placement.act(corner) for placement, box in zip(placements.oMg, corners) for corner in box)
+    frames, shapes = np.array(frames), np.array(shapes)
     half_foot = body.foot_length / 2
     return Extent(
-        float(min(points[:, 0].min() - LINK_MARGIN, -half_foot)),
-        float(max(points[:, 0].max() + LINK_MARGIN, half_foot)),
+        float(min(frames[:, 0].min() - LINK_MARGIN, shapes[:, 0].min(), -half_foot)),
+        float(max(frames[:, 0].max() + LINK_MARGIN, shapes[:, 0].max(), half_foot)),
         FOOT_BOTTOM,
-        float(points[:, 2].max() + LINK_MARGIN),
+        float(max(frames[:, 2].max() + LINK_MARGIN, shapes[:, 2].max())),
     )
 
 
+def _box_corners(item: pin.GeometryObject) -> np.ndarray:
+    """The 8 corners (8, 3) of a visual shape's bounding box in its own frame, scaled as drawn."""
+    item.geometry.computeLocalAABB()
+    low, high = item.geometry.aabb_local.min_, item.geometry.aabb_local.max_
+    grid = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+    return grid * item.meshScale
+
+
 def visual_model(body: Body) -> pin.GeometryModel:
-    """The URDF's visual geometry, the foot scaled along x by the body's foot scale."""
+    """The URDF's visual geometry, the foot scaled along x by the body's foot scale, and the links
+    without a colour of their own in distinct colours of LINK_PALETTE."""
     geometry = pin.buildGeomFromUrdf(body.model, str(body.urdf_path), pin.GeometryType.VISUAL)
-    visuals = len(ElementTree.parse(body.urdf_path).getroot().findall("link/visual"))
+    robot = ElementTree.parse(body.urdf_path).getroot()
+    visuals = len(robot.findall("link/visual"))
     if geometry.ngeoms != visuals:
         raise InputError(f"{body.urdf_path}: Pinocchio loaded {geometry.ngeoms} of its {visuals} <visual> elements")
+    uncoloured = _links_without_colour(robot)
     for item in geometry.geometryObjects:
         if item.parentJoint == 0:
             item.meshScale = np.array([body.foot_scale, 1.0, 1.0])
+        link = body.model.frames[item.parentFrame].name
+        if link in uncoloured:
+            item.meshColor = np.array([*LINK_PALETTE[uncoloured.index(link) % len(LINK_PALETTE)], 1.0])
     return geometry
+
+
+def _links_without_colour(robot: ElementTree.Element) -> list[str]:
+    """Names of the links whose visuals have no <material> with a colour, inline or by name."""
+    named = {m.get("name") for m in robot.findall("material") if m.find("color") is not None}
+
+    def coloured(material) -> bool:
+        return material is not None and (material.find("color") is not None or material.get("name") in named)
+    return [link.get("name") for link in robot.findall("link")
+            if link.findall("visual") and not any(coloured(v.find("material")) for v in link.findall("visual"))]
+
+
+def link_colours(body: Body) -> dict[str, str]:
+    """Each link's colour on the page (CSS hex), as visual_model paints it: the legend."""
+    colours = {}
+    for item in visual_model(body).geometryObjects:
+        red, green, blue = (int(round(255 * float(c))) for c in item.meshColor[:3])
+        colours.setdefault(body.model.frames[item.parentFrame].name, f"#{red:02x}{green:02x}{blue:02x}")
+    return colours
 
 
 def draw_body(viewer: meshcat.Visualizer, body: Body, node: str, q: np.ndarray,
@@ -150,9 +194,10 @@ def draw_body(viewer: meshcat.Visualizer, body: Body, node: str, q: np.ndarray,
     return drawing
 
 
-def draw_push_arrow(node: meshcat.Visualizer, body: Body, q: np.ndarray, push: float,
-                    length: float = 0.45) -> Extent:
-    """A red arrow whose head touches the push site at ``q``, pointing the way of the push.
+def draw_push_arrow(node: meshcat.Visualizer, body: Body, q: np.ndarray, push: float, page: Page,
+                    until: float | None = None, length: float = 0.45) -> Extent:
+    """A red arrow whose head touches the push site at ``q``, pointing the way of the push, labelled
+    with the push's size on ``page`` (hidden from playback time ``until`` on, as the arrow).
 
     Draws nothing for a zero push. Returns the rectangle the arrow covers.
     """
@@ -173,6 +218,7 @@ def draw_push_arrow(node: meshcat.Visualizer, body: Body, q: np.ndarray, push: f
     for name, (shape, x) in parts.items():
         node[name].set_object(shape, mg.MeshLambertMaterial(color=ARROW_COLOUR))
         node[name].set_transform(tf.translation_matrix([float(x), 0.0, float(tip[2])]) @ turn)
+    page.label(node, (tip[0] - direction * length / 2, 0.0, tip[2] + 0.06), f"push {abs(push):g} N s", "push", until)
     return Extent(min(tail, float(tip[0])), max(tail, float(tip[0])), float(tip[2]) - 0.05, float(tip[2]) + 0.05)
 
 
@@ -181,6 +227,17 @@ def draw_ground(node: meshcat.Visualizer, extent: Extent) -> None:
     width = extent.xmax - extent.xmin + 0.4
     node.set_object(mg.Box([width, 0.4, 0.02]), mg.MeshLambertMaterial(color=GROUND_COLOUR))
     node.set_transform(tf.translation_matrix([(extent.xmin + extent.xmax) / 2, 0.0, FOOT_BOTTOM - 0.01]))
+
+
+def draw_scale(node: meshcat.Visualizer, extent: Extent, page: Page) -> None:
+    """Ticks on the front of the ground every SCALE_STEP m from x = 0 (the ankle), labelled in metres."""
+    first, last = math.ceil(extent.xmin / SCALE_STEP), math.floor(extent.xmax / SCALE_STEP)
+    for k in range(first, last + 1):
+        x = k * SCALE_STEP
+        tick = node[f"{k - first:02d}"]
+        tick.set_object(mg.Box([0.008, 0.01, 0.06]), mg.MeshLambertMaterial(color=SCALE_COLOUR))
+        tick.set_transform(tf.translation_matrix([x, -0.21, FOOT_BOTTOM - 0.03]))
+        page.label(node, (x, -0.21, FOOT_BOTTOM - LABEL_DROP), f"{x:g} m", "scale")
 
 
 def prepare_scene(viewer: meshcat.Visualizer) -> None:
@@ -195,8 +252,11 @@ def prepare_scene(viewer: meshcat.Visualizer) -> None:
 def side_view(viewer: meshcat.Visualizer, extent: Extent, aspect: float = 16 / 9, fov: float = 30.0) -> None:
     """Centre ``extent`` on the origin, which the camera orbits, and look at it along +y.
 
-    The camera is as far as it needs to be for ``extent`` to fill a window of the given aspect.
+    The camera is as far as it needs to be for ``extent`` to fill a window of the given aspect,
+    with room below for the labels under the grounds and above for the overlay's title and legend.
     """
+    height = extent.zmax - extent.zmin
+    extent = Extent(extent.xmin, extent.xmax, extent.zmin - LABEL_ROOM, extent.zmax + TITLE_ROOM * height)
     half_height = 0.55 * max(extent.zmax - extent.zmin, (extent.xmax - extent.xmin) / aspect)
     distance = half_height / math.tan(math.radians(fov) / 2)
     centre = [(extent.xmin + extent.xmax) / 2, 0.0, (extent.zmin + extent.zmax) / 2]
@@ -208,15 +268,19 @@ def side_view(viewer: meshcat.Visualizer, extent: Extent, aspect: float = 16 / 9
     camera.set_property("position", [0.0, 0.0, distance])
 
 
-def show_replay(viewer: meshcat.Visualizer, result: Result, speed: float = 1.0, node: str = "replay") -> Extent:
-    """Draw the body and the push arrow, and start a looping animation at ``speed`` x real time.
-
-    Returns the rectangle the animation sweeps.
+def show_replay(viewer: meshcat.Visualizer, result: Result, page: Page, speed: float = 1.0,
+                node: str = "replay") -> Extent:
+    """Draw the body, the push arrow and a ground with a scale, and start a looping animation at
+    ``speed`` x real time, whose clock the page's readout shows. Returns the rectangle it sweeps.
     """
     body, q = result.body, result.q
     drawing = draw_body(viewer, body, node, q[0])
-    extent = extent_of(body, q).union(draw_push_arrow(viewer[node]["push"], body, q[0], result.push))
+    arrow = draw_push_arrow(viewer[node]["push"], body, q[0], result.push, page, until=ARROW_SHOWN / speed)
+    extent = extent_of(body, q).union(arrow)
     draw_ground(viewer[node]["ground"], extent)
+    draw_scale(viewer[node]["scale"], extent, page)
+    span = float(result.t[-1] - result.t[0])
+    page.clock = Clock(start=float(result.t[0]), span=span, speed=speed, duration=span / speed + FINAL_HOLD)
     viewer.set_animation(record_animation(drawing, result, speed, node), play=True, repetitions=math.inf)
     return extent
 

@@ -12,13 +12,18 @@ import meshcat
 import meshcat.transformations as tf
 import numpy as np
 
+from pinbal.viz.overlay import Page
 from pinbal.viz.replay import (
+    FOOT_BOTTOM,
+    LABEL_DROP,
     Extent,
     Result,
     draw_body,
     draw_ground,
     draw_push_arrow,
+    draw_scale,
     extent_of,
+    link_colours,
     load_result,
     prepare_scene,
     side_view,
@@ -49,17 +54,21 @@ def row_offsets(extents: list[Extent]) -> np.ndarray:
     return (max(overlaps, default=0.0) + ROW_GAP) * np.arange(len(extents))
 
 
-def show_strobe(viewer: meshcat.Visualizer, result: Result, dt: float = 0.25, beside: Extent | None = None,
-                node: str = "strobe") -> Extent:
-    """Draw copies every ``dt`` s overlaid on one foot, and side by side on a ground below.
+def show_strobe(viewer: meshcat.Visualizer, result: Result, page: Page, dt: float = 0.25,
+                beside: Extent | None = None, node: str = "strobe") -> Extent:
+    """Draw copies every ``dt`` s overlaid on one foot (its ground with a scale in metres), and side
+    by side on a ground below, each copy's time under it.
 
     The overlay goes right of ``beside`` (what the top row already holds) or at x = 0; the row is
     centred under the top row. Returns the rectangle both rows cover.
     """
     indices = strobe_indices(result.t, dt)
     offsets = row_offsets([extent_of(result.body, result.q[[i]]) for i in indices])
-    overlay = _draw_view(viewer[node]["overlay"], result, indices, np.zeros(len(indices)))
-    row = _draw_view(viewer[node]["row"], result, indices, offsets)
+    overlay = _draw_view(viewer[node]["overlay"], result, indices, np.zeros(len(indices)), page)
+    draw_scale(viewer[node]["overlay"]["scale"], overlay, page)
+    row = _draw_view(viewer[node]["row"], result, indices, offsets, page)
+    for i, dx in zip(indices, offsets):
+        page.label(viewer[node]["row"], (dx, -0.21, FOOT_BOTTOM - LABEL_DROP), f"{result.t[i]:.2f} s", "time")
     overlay_x = 0.0 if beside is None else beside.xmax + VIEW_GAP - overlay.xmin
     top = overlay.shifted(overlay_x) if beside is None else beside.union(overlay.shifted(overlay_x))
     row_x = (top.xmin + top.xmax - row.xmin - row.xmax) / 2
@@ -69,7 +78,8 @@ def show_strobe(viewer: meshcat.Visualizer, result: Result, dt: float = 0.25, be
     return top.union(row.shifted(row_x, row_z))
 
 
-def _draw_view(group: meshcat.Visualizer, result: Result, indices: np.ndarray, offsets: np.ndarray) -> Extent:
+def _draw_view(group: meshcat.Visualizer, result: Result, indices: np.ndarray, offsets: np.ndarray,
+               page: Page) -> Extent:
     """Copies at samples ``indices`` shifted by ``offsets`` along x, on a ground; returns their extent."""
     extents = []
     for k, (i, alpha, dx) in enumerate(zip(indices, opacities(result.t[indices]), offsets)):
@@ -77,7 +87,7 @@ def _draw_view(group: meshcat.Visualizer, result: Result, indices: np.ndarray, o
         draw_body(copy, result.body, "body", result.q[i], float(alpha))
         copy.set_transform(tf.translation_matrix([float(dx), 0.0, 0.0]))
         extents.append(extent_of(result.body, result.q[[i]]).shifted(float(dx)))
-    extents.append(draw_push_arrow(group["000"]["push"], result.body, result.q[indices[0]], result.push))
+    extents.append(draw_push_arrow(group["000"]["push"], result.body, result.q[indices[0]], result.push, page))
     extent = reduce(Extent.union, extents)
     draw_ground(group["ground"], extent)
     return extent
@@ -86,8 +96,9 @@ def _draw_view(group: meshcat.Visualizer, result: Result, indices: np.ndarray, o
 def write_strobe_html(result_dir_or_npz: str | Path, html_path: str | Path, strobe_dt: float = 0.25) -> Path:
     """Write a self-contained HTML page (opens offline) of the result's strobe views; returns its path."""
     result = load_result(result_dir_or_npz)
+    page = Page(result.title, link_colours(result.body))
     with meshcat_server() as server:
         viewer = server.visualizer()
         prepare_scene(viewer)
-        side_view(viewer, show_strobe(viewer, result, strobe_dt))
-        return write_static_html(viewer, html_path)
+        side_view(viewer, show_strobe(viewer, result, page, strobe_dt))
+        return write_static_html(viewer, html_path, page.html())
