@@ -1,8 +1,10 @@
 """The replay pages in real headless Chromium: the static page offline, the served page, the strobe.
 
 A screenshot must show the links in their URDF colours (leg blue, torso orange, arm green) and many
-colours in all: a page whose WebGL failed is one colour. Chromium runs with the flags of
-DESIGN.md: software WebGL (SwiftShader), a fresh profile, virtual time, no network.
+colours in all: a page whose WebGL failed is one colour. The page's DOM, as Chromium leaves it after
+some virtual time, must hold the overlay: the title, a time readout that moves, the legend and the
+labels the overlay's script placed. Chromium runs with the flags of DESIGN.md: software WebGL
+(SwiftShader), a fresh profile, virtual time, no network.
 """
 from __future__ import annotations
 
@@ -14,7 +16,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from test_viz_replay import run_replay, serving, write_result
+from test_viz_replay import plain_urdf, run_replay, serving, write_result
+from pinbal.cli import cli
+from click.testing import CliRunner
 from pinbal.viz.strobe import write_strobe_html
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -27,20 +31,51 @@ HUES = {"leg": 223, "torso": 26, "arm": 142, "arrow": 359}
 ENOUGH_PIXELS = {"leg": 300, "torso": 300, "arm": 300, "arrow": 100}
 
 
-def screenshot(url: str, png: Path, profile: Path) -> Path:
-    """Render ``url`` in headless Chromium, 2.5 s of virtual time, kept off the network."""
+def chromium(url: str, profile: Path, action: str, budget_ms: int = 2500) -> subprocess.CompletedProcess:
+    """Open ``url`` in headless Chromium for ``budget_ms`` of virtual time, kept off the network,
+    then do ``action`` (--screenshot=FILE or --dump-dom)."""
     profile.mkdir()
     command = [
         str(CHROMIUM), "--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-        "--use-angle=swiftshader", f"--user-data-dir={profile}", "--virtual-time-budget=2500",
+        "--use-angle=swiftshader", f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
         "--disable-default-apps", "--disable-extensions", "--no-first-run", "--no-pings",
         "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE localhost , EXCLUDE 127.0.0.1",
-        "--window-size=1280,720", "--hide-scrollbars", f"--screenshot={png}", url,
+        "--window-size=1280,720", "--hide-scrollbars", action, url,
     ]
     completed = subprocess.run(command, capture_output=True, text=True, timeout=120)
-    assert completed.returncode == 0 and png.exists(), completed.stderr[-2000:]
+    assert completed.returncode == 0, completed.stderr[-2000:]
+    return completed
+
+
+def screenshot(url: str, png: Path, profile: Path) -> Path:
+    """Render ``url`` in headless Chromium after 2.5 s of virtual time."""
+    chromium(url, profile, f"--screenshot={png}")
+    assert png.exists()
     return png
+
+
+def rendered_dom(url: str, profile: Path, budget_ms: int) -> str:
+    """The page's DOM after ``budget_ms`` of virtual time, the overlay's script having run."""
+    return chromium(url, profile, "--dump-dom", budget_ms).stdout
+
+
+def element_text(dom: str, element_id: str) -> str:
+    found = re.search(rf'id="{element_id}"[^>]*>([^<]*)<', dom)
+    assert found, f"no element #{element_id} in the page"
+    return found.group(1)
+
+
+def readout_seconds(dom: str) -> float:
+    found = re.fullmatch(r"t = (\d+\.\d\d) s", element_text(dom, "pinbal-time"))
+    assert found, element_text(dom, "pinbal-time")
+    return float(found.group(1))
+
+
+def placed_labels(dom: str) -> dict[str, tuple[float, float]]:
+    """The overlay's labels (text: left, top in px) as its script placed them over the scene."""
+    found = re.findall(r'<div class="pinbal-label (\w+)" style="left: ([\d.-]+)px; top: ([\d.-]+)px;[^"]*">([^<]*)<', dom)
+    return {text: (float(left), float(top)) for kind, left, top, text in found}
 
 
 def pixels_of_hue(png: Path, hue: float, saturation: tuple[float, float] = (0.4, 1.0)) -> int:
@@ -80,3 +115,48 @@ def test_strobe_page_shows_faint_early_copies_and_an_opaque_last_one(tmp_path):
     # the early copies are blended with the white background: the same hue, paler
     faint, full = (pixels_of_hue(png, HUES["leg"], band) for band in ((0.1, 0.45), (0.6, 1.0)))
     assert faint >= ENOUGH_PIXELS["leg"] and full >= ENOUGH_PIXELS["leg"], (faint, full)
+
+
+def test_static_page_shows_a_title_a_moving_time_readout_a_legend_and_labels(tmp_path):
+    page = tmp_path / "four_link.html"
+    assert run_replay(write_result(tmp_path / "r", "four_link", 12.5), "--html", page, "--strobe", 1.0).exit_code == 0
+    early, late = (rendered_dom(page.as_uri(), tmp_path / f"profile{ms}", ms) for ms in (600, 2400))
+    for dom in (early, late):
+        assert element_text(dom, "pinbal-title") == "four_link: push +12.5 N s, full foot, ddp"
+        assert re.search(r'id="pinbal-play"[^>]*>(play|pause)<', dom) and 'id="pinbal-scrub"' in dom
+    assert 0.0 < readout_seconds(early) < readout_seconds(late) <= 4.0  # the replay plays: its clock moves
+    legend = re.findall(r'<li><span style="background:\s*([^"]+)"></span>(\w+)</li>', late)
+    # four_link.urdf's links and their materials' rgba: foot_black, leg_blue (calf, thigh), torso_orange, arm_green
+    rgba = {"foot": (0.05, 0.05, 0.05), "calf": (0.15, 0.35, 0.85), "thigh": (0.15, 0.35, 0.85),
+            "torso": (0.9, 0.45, 0.1), "arm": (0.1, 0.65, 0.3)}
+    assert [link for _, link in legend] == list(rgba)
+    for colour, link in legend:
+        shown = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
+        assert np.abs(shown - 255 * np.array(rgba[link])).max() <= 1, (link, colour)
+    labels = placed_labels(late)
+    assert {"0.00 s", "1.00 s", "2.00 s", "3.00 s", "4.00 s", "0 m", "push 12.5 N s"} <= set(labels), labels
+    # the strobe times lie on one line under the copies, left to right, inside the window
+    times = [labels[f"{k}.00 s"] for k in range(5)]
+    assert all(0 < left < 1280 and 0 < top < 720 for left, top in times), times
+    assert np.all(np.diff([left for left, _ in times]) > 20) and np.ptp([top for _, top in times]) < 1
+    png = screenshot(page.as_uri(), tmp_path / "overlay.png", tmp_path / "profile")
+    assert_drawn(png, ("leg", "torso", "arm", "arrow"))
+
+
+def test_served_page_carries_the_overlay(tmp_path):
+    with serving(write_result(tmp_path / "r", "two_link"), "--strobe", "0") as (_, url):
+        dom = rendered_dom(url, tmp_path / "profile", 2000)
+    assert element_text(dom, "pinbal-title") == "two_link: push +10 N s, full foot, ddp"
+    assert readout_seconds(dom) > 0.0
+
+
+def test_links_without_a_material_get_distinct_colours(tmp_path):
+    urdf = plain_urdf(tmp_path / "plain.urdf")
+    made = CliRunner().invoke(cli, ["lqr", "--body", str(urdf), "--push", "5", "--out", str(tmp_path / "run"), "--quiet"])
+    assert made.exit_code == 0, made.output
+    page = tmp_path / "plain.html"
+    assert run_replay(tmp_path / "run", "--html", page, "--strobe", 0).exit_code == 0
+    png = screenshot(page.as_uri(), tmp_path / "plain.png", tmp_path / "profile")
+    # LINK_PALETTE's first three: foot blue (hue 205), leg orange (28), torso green (120)
+    counts = {hue: pixels_of_hue(png, hue) for hue in (205, 28, 120)}
+    assert all(count >= 100 for count in counts.values()), counts

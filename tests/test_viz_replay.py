@@ -9,12 +9,14 @@ import base64
 import json
 import math
 import re
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import psutil
@@ -22,8 +24,11 @@ import pytest
 import umsgpack
 from click.testing import CliRunner
 
+from pinbal.body import urdf_path_of
+from pinbal.cli import cli
+from pinbal.trajectory_file import write_trajectory
 from pinbal.viz.command import replay
-from pinbal.viz.replay import Extent, load_result
+from pinbal.viz.replay import LINK_PALETTE, Extent, load_result
 from pinbal.viz.strobe import ROW_GAP, row_offsets, strobe_indices, write_strobe_html
 
 DURATION, DT = 4.0, 0.01
@@ -32,20 +37,26 @@ LEAN = {"one_link": [-0.1], "two_link": [-0.1, -0.5], "four_link": [-0.1, 0.4, -
 
 
 def write_result(directory: Path, body: str = "two_link", push: float = 10.0, /, **replaced) -> Path:
-    """A result in the `pinbal solve --out DIR` format: the body leans forward and comes back in 4 s.
+    """A result as `pinbal solve --out DIR` writes it (pinbal.trajectory_file): the body leans
+    forward and comes back in 4 s, under controller "ddp".
 
-    Keyword arguments replace (or, given None, remove) arrays of trajectory.npz.
+    Keyword arguments replace (or, given None, remove) arrays of trajectory.npz after writing.
     """
     t = np.arange(0.0, DURATION + DT / 2, DT)
     q = np.outer(np.sin(np.pi * t / DURATION), LEAN[body])
     n = q.shape[1]
-    arrays = dict(t=t, q=q, v=np.gradient(q, t, axis=0), tau=np.zeros((len(t) - 1, n)),
-                  K=np.zeros((len(t) - 1, n, 2 * n)), body=np.array(body), foot_scale=np.array(1.0),
-                  push=np.array(push))
-    arrays.update(replaced)
+    sim = SimpleNamespace(t=t, q=q, v=np.gradient(q, t, axis=0), us=np.zeros((len(t) - 1, n)))
+    joints = ["ankle", "hip"] if n == 2 else [f"joint{i}" for i in range(n)]
+    summary = {"body": body, "push": push, "foot_scale": 1.0, "controller": "ddp", "cost": 1.5,
+               "optimized_cost": 1.25, "joints": joints}
     directory.mkdir(parents=True, exist_ok=True)
-    np.savez(directory / "trajectory.npz", **{key: value for key, value in arrays.items() if value is not None})
-    (directory / "summary.json").write_text(json.dumps({"body": body, "push": push, "foot_scale": 1.0}))
+    npz = directory / "trajectory.npz"
+    write_trajectory(npz, sim, summary, np.zeros((len(t) - 1, n, 2 * n)))
+    if replaced:
+        with np.load(npz) as data:
+            arrays = {key: data[key] for key in data.files} | replaced
+        np.savez(npz, **{key: value for key, value in arrays.items() if value is not None})
+    (directory / "summary.json").write_text(json.dumps(summary))
     return directory
 
 
@@ -100,14 +111,17 @@ def _not_a_zip(path: Path) -> Path:
     (lambda tmp: _not_a_zip(tmp / "trajectory.npz"), "not an .npz file"),
     (lambda tmp: write_result(tmp / "r", q=None), "lacks q"),
     (lambda tmp: write_result(tmp / "r", q=np.zeros((401, 3))), "q has shape (401, 3), expected (401, 2)"),
-    (lambda tmp: write_result(tmp / "r", body=np.array("five_link")), "unknown body 'five_link'"),
+    (lambda tmp: write_result(tmp / "r", urdf=np.array("<robot name='x'>")), "its stored URDF"),
+    (lambda tmp: write_result(tmp / "r", format=np.array("pinbal-trajectory-9")), "this pinbal reads"),
+    (lambda tmp: write_old_result(tmp / "r", "five_link"), "unknown body 'five_link'"),
     (lambda tmp: write_result(tmp / "r", t=np.zeros(401)), "t must increase"),
-    (lambda tmp: write_result(tmp / "r", foot_scale=np.array([1.0, 0.5])), "malformed result"),
+    (lambda tmp: write_result(tmp / "r", foot_scale=np.array([1.0, 0.5])), "malformed trajectory"),
 ])
 def test_a_bad_result_exits_2_with_one_line_naming_the_problem(tmp_path, make, message):
     path = make(tmp_path)
     outcome = run_replay(path, "--html", tmp_path / "page.html")
     assert outcome.exit_code == 2
+    assert outcome.stderr.startswith("pinbal: error: "), outcome.stderr
     assert message in outcome.stderr and outcome.stderr.count("\n") == 1, outcome.stderr
     assert "Traceback" not in outcome.output and not (tmp_path / "page.html").exists()
 
@@ -120,6 +134,68 @@ def test_a_busy_port_exits_2_naming_the_port(tmp_path):
         outcome = run_replay(write_result(tmp_path / "r"), "--serve", "--port", port)
     assert outcome.exit_code == 2
     assert f"port {port} on 127.0.0.1 is busy" in outcome.stderr and outcome.stderr.count("\n") == 1
+    assert outcome.stderr.startswith("pinbal: error: ")
+
+
+def write_old_result(directory: Path, body: str = "two_link") -> Path:
+    """A result in the layout of pinbal before the URDF was stored (t, q, tau, body, push, foot_scale)."""
+    t = np.arange(0.0, DURATION + DT / 2, DT)
+    q = np.outer(np.sin(np.pi * t / DURATION), [-0.1, -0.5])
+    directory.mkdir(parents=True, exist_ok=True)
+    np.savez(directory / "trajectory.npz", t=t, q=q, tau=np.zeros((len(t) - 1, 2)), body=np.array(body),
+             push=np.array(10.0), foot_scale=np.array(1.0))
+    return directory
+
+
+def test_an_old_result_of_a_built_in_body_still_replays(tmp_path):
+    result = load_result(write_old_result(tmp_path / "old"))
+    assert result.body.name == "two_link" and result.body.joint_names == ("ankle", "hip")
+    assert result.q.shape == (401, 2) and result.controller == ""
+    assert "controller not recorded" in result.title
+
+
+def plain_urdf(path: Path) -> Path:
+    """The two-link URDF with every <material> removed: links without a colour of their own."""
+    text = re.sub(r"<material[^>]*?(/>|>.*?</material>)", "", urdf_path_of("two_link").read_text(), flags=re.S)
+    assert "material" not in text
+    path.write_text(text)
+    return path
+
+
+def test_a_result_replays_from_a_moved_folder_after_its_urdf_is_deleted(tmp_path):
+    urdf = plain_urdf(tmp_path / "my_body.urdf")
+    made = CliRunner().invoke(cli, ["lqr", "--body", str(urdf), "--push", "5", "--out", str(tmp_path / "run"), "--quiet"])
+    assert made.exit_code == 0, made.output
+    moved = tmp_path / "elsewhere" / "run"
+    shutil.move(tmp_path / "run", moved)
+    urdf.unlink()
+    page = tmp_path / "page.html"
+    outcome = run_replay(moved, "--html", page, "--strobe", 0)
+    assert outcome.exit_code == 0, outcome.output
+    html = page.read_text()
+    assert "my_body: push +5 N s, full foot, lqr" in html
+    # the links without a material are drawn in distinct palette colours, not meshcat's default grey
+    colours = {path.rsplit("/", 1)[1]: c["object"]["materials"][0]["color"]
+               for path, c in commands_at(scene_commands(page), "set_object", "/meshcat/replay/visuals/.*").items()}
+    rgb = {link: np.array([c >> 16, (c >> 8) & 255, c & 255]) / 255 for link, c in colours.items()}
+    assert set(rgb) == {"foot_0", "leg_0", "torso_0"}
+    used = [min(range(len(LINK_PALETTE)), key=lambda k: np.abs(LINK_PALETTE[k] - value).max()) for value in rgb.values()]
+    assert all(np.abs(LINK_PALETTE[k] - value).max() <= 1 / 255 for k, value in zip(used, rgb.values())), colours
+    assert len(set(used)) == 3, colours
+
+
+def test_the_stored_trajectory_names_its_joints_units_costs_and_body(tmp_path):
+    made = CliRunner().invoke(cli, ["lqr", "--push", "5", "--out", str(tmp_path / "run"), "--quiet"])
+    assert made.exit_code == 0, made.output
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    with np.load(tmp_path / "run" / "trajectory.npz") as data:
+        assert data["joint_names"].tolist() == ["ankle", "hip"] == summary["joints"]
+        assert json.loads(str(data["units"]))["tau"] == "N m" and str(data["trajectory"]) == "closed_loop"
+        assert data["urdf"].item() == urdf_path_of("two_link").read_text()
+        assert data["tau"].shape == (len(data["t"]) - 1, 2) and data["q"].shape == (len(data["t"]), 2)
+        assert float(data["cost"]) == summary["cost"] and str(data["controller"]) == "lqr"
+        assert np.isnan(data["optimized_cost"])  # lqr follows no plan
+        assert data["tau"][0].tolist() == summary["tau0"]
 
 
 def test_the_page_animates_every_link_at_the_requested_speed(tmp_path):
@@ -139,6 +215,19 @@ def test_the_page_animates_every_link_at_the_requested_speed(tmp_path):
     arrow = clips["/meshcat/replay/push"][".visible"]
     assert [(k["time"], k["value"]) for k in arrow] == [(0.0, True), (1.0, False), (9.0, False)]
     assert not commands_at(commands, "set_object", "/meshcat/strobe/.*")
+    spec = overlay_spec(page)
+    assert spec["clock"] == {"start": 0.0, "span": pytest.approx(DURATION), "speed": 0.5, "duration": pytest.approx(9.0)}
+    (push,) = [label for label in spec["labels"] if label["kind"] == "push"]
+    assert push["text"] == "push 10 N s" and push["until"] == 1.0 and push["node"] == ["meshcat", "replay", "push"]
+    scale = {label["text"]: label["at"][0] for label in spec["labels"] if label["kind"] == "scale"}
+    assert all(text == f"{x:g} m" for text, x in scale.items()) and "0 m" in scale  # labelled where they are
+    assert np.diff(sorted(scale.values())) == pytest.approx(0.5) and len(scale) >= 2
+
+
+def overlay_spec(html_path: Path) -> dict:
+    """The overlay's title, clock and labels, as the page's script reads them."""
+    found = re.search(r'<script id="pinbal-spec" type="application/json">(.*?)</script>', html_path.read_text(), re.S)
+    return json.loads(found.group(1))
 
 
 @pytest.mark.parametrize("push", [10.0, -10.0])
@@ -165,6 +254,10 @@ def test_strobe_page_holds_fading_copies_every_dt_overlaid_and_side_by_side(tmp_
     placed = commands_at(commands, "set_transform", "/meshcat/strobe/row/\\d+")
     x = np.array([placed[path]["matrix"][12] for path in sorted(placed)])
     assert np.all(np.diff(x) > 0.2) and np.allclose(np.diff(x), np.diff(x)[0])
+    times = [label for label in overlay_spec(page)["labels"] if label["kind"] == "time"]
+    assert [label["text"] for label in times] == [f"{0.5 * k:.2f} s" for k in range(9)]
+    assert [label["at"][0] for label in times] == pytest.approx(x)  # under each copy
+    assert overlay_spec(page)["clock"] is None  # no animation on a strobe-only page
 
 
 def test_strobe_samples_every_dt_from_the_start():
