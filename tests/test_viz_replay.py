@@ -26,7 +26,8 @@ from click.testing import CliRunner
 
 from pinbal.body import urdf_path_of
 from pinbal.cli import cli
-from pinbal.trajectory_file import write_trajectory
+from pinbal.reproduce import run_task, task_dir
+from pinbal.trajectory_file import read_trajectory, write_trajectory
 from pinbal.viz.command import replay
 from pinbal.viz.replay import LINK_PALETTE, Extent, load_result
 from pinbal.viz.strobe import ROW_GAP, row_offsets, strobe_indices, write_strobe_html
@@ -288,3 +289,16 @@ def test_the_server_listens_on_127_0_0_1_only_and_stops_on_ctrl_c(tmp_path):
                 socket.create_connection((address, port), timeout=2).close()
     assert process.returncode == 0
     assert not any(p.is_running() for p in tree[1:])
+
+
+def test_a_reproduce_cache_entry_is_a_trajectory_file_that_replays(tmp_path):
+    run_task("one_link", 1.0, 1, tmp_path, step=5.0, largest=10.0)
+    entry = task_dir(tmp_path, "one_link", 1.0, 1) / "+05.000_library.npz"
+    summary = json.loads(entry.with_suffix(".json").read_text())
+    stored = read_trajectory(entry)
+    assert stored.controller == "library" and stored.joint_names == ("ankle",)
+    assert stored.cost == summary["cost"] and stored.optimized_cost == summary["optimized_cost"]
+    assert stored.tau.shape == (len(stored.t) - 1, 1) and stored.tau[0].tolist() == summary["tau0"]
+    page = tmp_path / "page.html"
+    assert run_replay(entry, "--html", page, "--strobe", 0).exit_code == 0
+    assert "one_link: push +5 N s, full foot, library" in page.read_text()
