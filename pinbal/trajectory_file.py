@@ -10,11 +10,15 @@ import json
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pinbal.body import urdf_path_of
 from pinbal.errors import InputError
+
+if TYPE_CHECKING:
+    from pinbal.simulate import Simulation
 
 FORMAT = "pinbal-trajectory-2"  # files without a "format" key are the older layout (t, q, tau, body, push, foot_scale)
 TRAJECTORY = "closed_loop"  # q, v, tau are the controller simulated on the nonlinear model, never the plan
@@ -55,9 +59,9 @@ class Trajectory:
     optimized_cost: float
 
 
-def write_trajectory(path: Path, sim, summary: dict, gains: np.ndarray | None = None) -> None:
-    """Write ``sim`` (a ``pinbal.simulate.Simulation``) and the fields of its ``summary`` to ``path``
-    (not atomically: callers write a temporary file through ``atomic_write``)."""
+def write_trajectory(path: Path, sim: Simulation, summary: dict, gains: np.ndarray | None = None) -> None:
+    """Write the closed loop ``sim``, the fields of its ``summary`` and the feedback ``gains`` (if
+    any) to ``path``; not atomically: callers write a temporary file through ``atomic_write``."""
     arrays = {
         "format": FORMAT, "trajectory": TRAJECTORY, "t": sim.t, "q": sim.q, "v": sim.v, "tau": sim.us,
         "joint_names": np.array(summary["joints"], dtype=str), "units": json.dumps(UNITS),

@@ -24,12 +24,12 @@ import pytest
 import umsgpack
 from click.testing import CliRunner
 
-from pinbal.body import urdf_path_of
+from pinbal.body import load_body, urdf_path_of
 from pinbal.cli import cli
 from pinbal.reproduce import run_task, task_dir
 from pinbal.trajectory_file import read_trajectory, write_trajectory
 from pinbal.viz.command import replay
-from pinbal.viz.replay import LINK_PALETTE, Extent, load_result
+from pinbal.viz.replay import LINK_PALETTE, Extent, extent_of, load_result
 from pinbal.viz.strobe import ROW_GAP, row_offsets, strobe_indices, write_strobe_html
 
 DURATION, DT = 4.0, 0.01
@@ -265,6 +265,13 @@ def test_strobe_samples_every_dt_from_the_start():
     t = np.arange(0.0, DURATION + DT / 2, DT)
     assert strobe_indices(t, 0.25).tolist() == list(range(0, 401, 25))
     assert strobe_indices(t, 10.0).tolist() == [0]
+
+
+def test_the_view_holds_the_whole_body_not_only_its_joints():
+    body = load_body("two_link")
+    extent = extent_of(body, np.zeros((1, 2)))
+    # two_link.urdf: a 1 m leg and a 1 m torso, 4 cm cylinders; the push site is mid-torso at 1.5 m
+    assert extent.zmax == pytest.approx(2.0) and extent.xmax >= 0.1 and extent.xmin <= -0.1
 
 
 def test_row_offsets_keep_neighbours_apart():

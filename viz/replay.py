@@ -126,14 +126,12 @@ def extent_of(body: Body, qs: np.ndarray) -> Extent:
         pin.updateGeometryPlacements(body.model, data, geometry, placements)
         frames.extend(frame.translation for frame in data.oMf)
         shapes.extend(placement.act(corner) for placement, box in zip(placements.oMg, corners) for corner in box)
-    frames, shapes = np.array(frames), np.array(shapes)
+    frames = np.array(frames)
+    low, high = frames.min(axis=0) - LINK_MARGIN, frames.max(axis=0) + LINK_MARGIN
+    if shapes:
+        low, high = np.minimum(low, np.min(shapes, axis=0)), np.maximum(high, np.max(shapes, axis=0))
     half_foot = body.foot_length / 2
-    return Extent(
-        float(min(frames[:, 0].min() - LINK_MARGIN, shapes[:, 0].min(), -half_foot)),
-        float(max(frames[:, 0].max() + LINK_MARGIN, shapes[:, 0].max(), half_foot)),
-        FOOT_BOTTOM,
-        float(max(frames[:, 2].max() + LINK_MARGIN, shapes[:, 2].max())),
-    )
+    return Extent(float(min(low[0], -half_foot)), float(max(high[0], half_foot)), FOOT_BOTTOM, float(high[2]))
 
 
 def _box_corners(item: pin.GeometryObject) -> np.ndarray:
