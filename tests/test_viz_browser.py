@@ -16,9 +16,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from test_viz_replay import plain_urdf, run_replay, serving, write_result
-from pinbal.cli import cli
-from click.testing import CliRunner
+from test_viz_replay import lqr_result, plain_urdf, run_replay, serving, write_result
 from pinbal.viz.strobe import write_strobe_html
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -74,7 +72,8 @@ def readout_seconds(dom: str) -> float:
 
 def placed_labels(dom: str) -> dict[str, tuple[float, float]]:
     """The overlay's labels (text: left, top in px) as its script placed them over the scene."""
-    found = re.findall(r'<div class="pinbal-label (\w+)" style="left: ([\d.-]+)px; top: ([\d.-]+)px;[^"]*">([^<]*)<', dom)
+    pattern = r'<div class="pinbal-label (\w+)" style="left: ([\d.-]+)px; top: ([\d.-]+)px;[^"]*">([^<]*)<'
+    found = re.findall(pattern, dom)
     return {text: (float(left), float(top)) for kind, left, top, text in found}
 
 
@@ -152,10 +151,8 @@ def test_served_page_carries_the_overlay(tmp_path):
 
 def test_links_without_a_material_get_distinct_colours(tmp_path):
     urdf = plain_urdf(tmp_path / "plain.urdf")
-    made = CliRunner().invoke(cli, ["lqr", "--body", str(urdf), "--push", "5", "--out", str(tmp_path / "run"), "--quiet"])
-    assert made.exit_code == 0, made.output
     page = tmp_path / "plain.html"
-    assert run_replay(tmp_path / "run", "--html", page, "--strobe", 0).exit_code == 0
+    assert run_replay(lqr_result(tmp_path / "run", urdf), "--html", page, "--strobe", 0).exit_code == 0
     png = screenshot(page.as_uri(), tmp_path / "plain.png", tmp_path / "profile")
     # LINK_PALETTE's first three: foot blue (hue 205), leg orange (28), torso green (120)
     counts = {hue: pixels_of_hue(png, hue) for hue in (205, 28, 120)}

@@ -163,10 +163,16 @@ def plain_urdf(path: Path) -> Path:
     return path
 
 
+def lqr_result(out: Path, body: str | Path = "two_link") -> Path:
+    """`pinbal lqr --body BODY --push 5 --out OUT`: a real result, in a few seconds."""
+    made = CliRunner().invoke(cli, ["lqr", "--body", str(body), "--push", "5", "--out", str(out), "--quiet"])
+    assert made.exit_code == 0, made.output
+    return out
+
+
 def test_a_result_replays_from_a_moved_folder_after_its_urdf_is_deleted(tmp_path):
     urdf = plain_urdf(tmp_path / "my_body.urdf")
-    made = CliRunner().invoke(cli, ["lqr", "--body", str(urdf), "--push", "5", "--out", str(tmp_path / "run"), "--quiet"])
-    assert made.exit_code == 0, made.output
+    lqr_result(tmp_path / "run", urdf)
     moved = tmp_path / "elsewhere" / "run"
     shutil.move(tmp_path / "run", moved)
     urdf.unlink()
@@ -180,14 +186,14 @@ def test_a_result_replays_from_a_moved_folder_after_its_urdf_is_deleted(tmp_path
                for path, c in commands_at(scene_commands(page), "set_object", "/meshcat/replay/visuals/.*").items()}
     rgb = {link: np.array([c >> 16, (c >> 8) & 255, c & 255]) / 255 for link, c in colours.items()}
     assert set(rgb) == {"foot_0", "leg_0", "torso_0"}
-    used = [min(range(len(LINK_PALETTE)), key=lambda k: np.abs(LINK_PALETTE[k] - value).max()) for value in rgb.values()]
+    nearest = lambda value: min(range(len(LINK_PALETTE)), key=lambda k: np.abs(LINK_PALETTE[k] - value).max())  # noqa: E731
+    used = [nearest(value) for value in rgb.values()]
     assert all(np.abs(LINK_PALETTE[k] - value).max() <= 1 / 255 for k, value in zip(used, rgb.values())), colours
     assert len(set(used)) == 3, colours
 
 
 def test_the_stored_trajectory_names_its_joints_units_costs_and_body(tmp_path):
-    made = CliRunner().invoke(cli, ["lqr", "--push", "5", "--out", str(tmp_path / "run"), "--quiet"])
-    assert made.exit_code == 0, made.output
+    lqr_result(tmp_path / "run")
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     with np.load(tmp_path / "run" / "trajectory.npz") as data:
         assert data["joint_names"].tolist() == ["ankle", "hip"] == summary["joints"]
@@ -217,7 +223,8 @@ def test_the_page_animates_every_link_at_the_requested_speed(tmp_path):
     assert [(k["time"], k["value"]) for k in arrow] == [(0.0, True), (1.0, False), (9.0, False)]
     assert not commands_at(commands, "set_object", "/meshcat/strobe/.*")
     spec = overlay_spec(page)
-    assert spec["clock"] == {"start": 0.0, "span": pytest.approx(DURATION), "speed": 0.5, "duration": pytest.approx(9.0)}
+    clock = {"start": 0.0, "span": pytest.approx(DURATION), "speed": 0.5, "duration": pytest.approx(9.0)}
+    assert spec["clock"] == clock
     (push,) = [label for label in spec["labels"] if label["kind"] == "push"]
     assert push["text"] == "push 10 N s" and push["until"] == 1.0 and push["node"] == ["meshcat", "replay", "push"]
     scale = {label["text"]: label["at"][0] for label in spec["labels"] if label["kind"] == "scale"}

@@ -26,7 +26,6 @@ def show(viewer: meshcat.Visualizer, result: Result, page: Page, speed: float, s
     side_view(viewer, extent)
 
 
-
 @click.command()
 @click.argument("result", type=click.Path(path_type=Path))
 @click.option("--strobe", "strobe_dt", type=click.FloatRange(min=0), default=0.25, show_default=True,

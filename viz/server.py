@@ -156,7 +156,7 @@ def _exit_with_parent(loop: tornado.ioloop.IOLoop) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
-    parser.add_argument("--overlay", type=Path, default=None, help="a file whose HTML the page carries, read at each request")
+    parser.add_argument("--overlay", type=Path, default=None, help="HTML for the page, read at each request")
     arguments = parser.parse_args()
     port = arguments.port
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the parent, which stops us
