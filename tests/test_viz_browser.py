@@ -17,6 +17,7 @@ import pytest
 from PIL import Image
 
 from test_viz_replay import lqr_result, plain_urdf, run_replay, serving, write_result
+from pinbal.viz.server import with_overlay
 from pinbal.viz.strobe import write_strobe_html
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -157,3 +158,15 @@ def test_links_without_a_material_get_distinct_colours(tmp_path):
     # LINK_PALETTE's first three: foot blue (hue 205), leg orange (28), torso green (120)
     counts = {hue: pixels_of_hue(png, hue) for hue in (205, 28, 120)}
     assert all(count >= 100 for count in counts.values()), counts
+
+
+def test_the_scrubber_pauses_the_replay_at_the_chosen_time(tmp_path):
+    page = tmp_path / "two_link.html"
+    assert run_replay(write_result(tmp_path / "r"), "--html", page, "--strobe", 0, "--speed", 0.5).exit_code == 0
+    # what a user's drag does: the slider moves to 3 s of playback (1.5 s of trajectory at half speed)
+    drag = ('<script>setTimeout(function () { var s = document.getElementById("pinbal-scrub"); s.value = 3;'
+            ' s.dispatchEvent(new Event("input")); }, 400);</script>')
+    page.write_text(with_overlay(page.read_text(), drag))
+    dom = rendered_dom(page.as_uri(), tmp_path / "profile", 2400)
+    assert element_text(dom, "pinbal-time") == "t = 1.50 s"  # and there it stays: paused
+    assert re.search(r'id="pinbal-play"[^>]*>play<', dom)  # the button now offers to play
