@@ -6,9 +6,11 @@ the right and z is up) on a white background, with a grey ground line under the 
 from __future__ import annotations
 
 import math
+import shutil
 import tempfile
+import weakref
 import xml.etree.ElementTree as ElementTree
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import meshcat
@@ -45,7 +47,7 @@ FINAL_HOLD = 1.0  # s of playback the replay holds the last pose before it loops
 class Result:
     """A saved trajectory: times t (N+1,), configurations q (N+1, n), the body, the push (N s) and
     the controller. The body is loaded from the URDF text inside the file, written to a temporary
-    folder that lives as long as this object."""
+    file that lives as long as the body."""
 
     source: Path
     body: Body
@@ -53,7 +55,6 @@ class Result:
     q: np.ndarray
     push: float
     controller: str
-    urdf_folder: tempfile.TemporaryDirectory = field(repr=False, compare=False)
 
     @property
     def title(self) -> str:
@@ -76,16 +77,18 @@ def load_result(path: str | Path) -> Result:
         where = f"{path} has no {TRAJECTORY_FILE}" if path.is_dir() else f"{path} does not exist"
         raise InputError(f"cannot replay: {where} (give a result directory or its {TRAJECTORY_FILE})")
     trajectory = read_trajectory(npz)
-    folder = tempfile.TemporaryDirectory(prefix="pinbal-replay-")
-    urdf = Path(folder.name) / f"{Path(trajectory.body).stem}.urdf"
+    folder = Path(tempfile.mkdtemp(prefix="pinbal-replay-"))
+    urdf = folder / f"{Path(trajectory.body).stem}.urdf"
     urdf.write_text(trajectory.urdf, encoding="utf-8")
     try:
         body = load_body(urdf, trajectory.foot_scale)
     except InputError as error:
+        shutil.rmtree(folder, ignore_errors=True)
         raise InputError(f"{npz}: {str(error).replace(str(urdf), 'its stored URDF')}") from error
+    weakref.finalize(body, shutil.rmtree, folder, ignore_errors=True)  # the URDF file lives as long as the body
     _check_trajectory(npz, body, trajectory.t, trajectory.q)
     return Result(source=npz, body=body, t=trajectory.t, q=trajectory.q, push=trajectory.push,
-                  controller=trajectory.controller, urdf_folder=folder)
+                  controller=trajectory.controller)
 
 
 def _check_trajectory(npz: Path, body: Body, t: np.ndarray, q: np.ndarray) -> None:
