@@ -26,11 +26,11 @@ UNITS = {
     "t": "s", "q": "rad", "v": "rad/s", "tau": "N m",
     "K": "N m/rad (first n columns, angles), N m s/rad (last n, velocities)",
     "push": "N s", "foot_scale": "1 (fraction of the URDF foot)",
-    "cost": "1 (the paper's criterion)", "optimized_cost": "1 (the paper's criterion)",
+    "cost": "none (the paper's criterion)", "optimized_cost": "none (the paper's criterion)",
 }
+# every file has these keys, and K too when the run's controller had feedback gains (not reproduce's)
 REQUIRED_KEYS = ("format", "trajectory", "t", "q", "v", "tau", "joint_names", "units", "urdf", "body",
-                 "push", "foot_scale", "controller", "cost")
-OPTIONAL_KEYS = ("K", "optimized_cost")  # K: a feedback law with gains; optimized_cost: a controller with a plan
+                 "push", "foot_scale", "controller", "cost", "optimized_cost")
 OLD_KEYS = ("t", "q", "body", "push", "foot_scale")
 
 
@@ -87,15 +87,30 @@ def read_trajectory(path: Path) -> Trajectory:
     if missing:
         raise InputError(f"{path}: not a pinbal trajectory, it lacks {', '.join(missing)}")
     try:
-        return Trajectory(
+        trajectory = Trajectory(
             source=path, t=_floats(arrays["t"]), q=_floats(arrays["q"]), v=_floats(arrays["v"]),
             tau=_floats(arrays["tau"]), joint_names=tuple(str(n) for n in arrays["joint_names"].reshape(-1)),
             urdf=str(arrays["urdf"]), body=str(arrays["body"]), push=float(arrays["push"]),
             foot_scale=float(arrays["foot_scale"]), controller=str(arrays["controller"]),
-            cost=float(arrays["cost"]), optimized_cost=float(arrays.get("optimized_cost", np.nan)),
+            cost=float(arrays["cost"]), optimized_cost=float(arrays["optimized_cost"]),
         )
     except (TypeError, ValueError) as error:
         raise InputError(f"{path}: malformed trajectory ({error})") from error
+    _check_shapes(trajectory)
+    return trajectory
+
+
+def _check_shapes(trajectory: Trajectory) -> None:
+    """t (N+1,), q and v (N+1, n), tau (N, n): one row fewer than t."""
+    t, q = trajectory.t, trajectory.q
+    if t.ndim != 1 or q.ndim != 2 or len(q) != len(t):
+        raise InputError(f"{trajectory.source}: q has shape {q.shape}, expected ({len(t)}, n) for {t.shape} times")
+    steps, n = len(t) - 1, q.shape[1]
+    for name, expected in (("v", (steps + 1, n)), ("tau", (steps, n))):
+        shape = getattr(trajectory, name).shape
+        if shape != expected:
+            raise InputError(f"{trajectory.source}: {name} has shape {shape}, expected {expected} "
+                             f"({'as q' if name == 'v' else 'one row fewer than t'})")
 
 
 def _arrays(path: Path) -> dict[str, np.ndarray]:
@@ -126,4 +141,5 @@ def _upgraded(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray
     q = np.asarray(arrays["q"])
     blank = np.full(q.shape, np.nan) if q.ndim == 2 else np.full(0, np.nan)
     return {"format": FORMAT, "trajectory": TRAJECTORY, "v": blank, "tau": blank[:-1], "joint_names": np.array([]),
-            "units": json.dumps(UNITS), "urdf": urdf, "controller": "", "cost": np.nan, **arrays}
+            "units": json.dumps(UNITS), "urdf": urdf, "controller": "", "cost": np.nan, "optimized_cost": np.nan,
+            **arrays}

@@ -134,7 +134,7 @@ def test_static_page_shows_a_title_a_moving_time_readout_a_legend_and_labels(tmp
         shown = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
         assert np.abs(shown - 255 * np.array(rgba[link])).max() <= 1, (link, colour)
     labels = placed_labels(late)
-    assert {"0.00 s", "1.00 s", "2.00 s", "3.00 s", "4.00 s", "0 m", "push 12.5 N s"} <= set(labels), labels
+    assert {"0.00 s", "1.00 s", "2.00 s", "3.00 s", "4.00 s", "0 m", "push +12.5 N s"} <= set(labels), labels
     # the strobe times lie on one line under the copies, left to right, inside the window
     times = [labels[f"{k}.00 s"] for k in range(5)]
     assert all(0 < left < 1280 and 0 < top < 720 for left, top in times), times

@@ -111,7 +111,10 @@ def _not_a_zip(path: Path) -> Path:
     (lambda tmp: tmp, "has no trajectory.npz"),
     (lambda tmp: _not_a_zip(tmp / "trajectory.npz"), "not an .npz file"),
     (lambda tmp: write_result(tmp / "r", q=None), "lacks q"),
-    (lambda tmp: write_result(tmp / "r", q=np.zeros((401, 3))), "q has shape (401, 3), expected (401, 2)"),
+    (lambda tmp: write_result(tmp / "r", q=np.zeros((401, 3)), v=np.zeros((401, 3)), tau=np.zeros((400, 3))),
+     "q has shape (401, 3), expected (401, 2)"),
+    (lambda tmp: write_result(tmp / "r", tau=np.zeros((401, 2))), "tau has shape (401, 2), expected (400, 2)"),
+    (lambda tmp: write_result(tmp / "r", q=np.zeros((400, 2))), "q has shape (400, 2), expected (401, n)"),
     (lambda tmp: write_result(tmp / "r", urdf=np.array("<robot name='x'>")), "its stored URDF"),
     (lambda tmp: write_result(tmp / "r", format=np.array("pinbal-trajectory-9")), "this pinbal reads"),
     (lambda tmp: write_old_result(tmp / "r", "five_link"), "unknown body 'five_link'"),
@@ -226,7 +229,7 @@ def test_the_page_animates_every_link_at_the_requested_speed(tmp_path):
     clock = {"start": 0.0, "span": pytest.approx(DURATION), "speed": 0.5, "duration": pytest.approx(9.0)}
     assert spec["clock"] == clock
     (push,) = [label for label in spec["labels"] if label["kind"] == "push"]
-    assert push["text"] == "push 10 N s" and push["until"] == 1.0 and push["node"] == ["meshcat", "replay", "push"]
+    assert push["text"] == "push +10 N s" and push["until"] == 1.0 and push["node"] == ["meshcat", "replay", "push"]
     scale = {label["text"]: label["at"][0] for label in spec["labels"] if label["kind"] == "scale"}
     assert all(text == f"{x:g} m" for text, x in scale.items()) and "0 m" in scale  # labelled where they are
     assert np.diff(sorted(scale.values())) == pytest.approx(0.5) and len(scale) >= 2

@@ -219,7 +219,7 @@ def draw_push_arrow(node: meshcat.Visualizer, body: Body, q: np.ndarray, push: f
     for name, (shape, x) in parts.items():
         node[name].set_object(shape, mg.MeshLambertMaterial(color=ARROW_COLOUR))
         node[name].set_transform(tf.translation_matrix([float(x), 0.0, float(tip[2])]) @ turn)
-    page.label(node, (tip[0] - direction * length / 2, 0.0, tip[2] + 0.06), f"push {abs(push):g} N s", "push", until)
+    page.label(node, (tip[0] - direction * length / 2, 0.0, tip[2] + 0.06), f"push {push:+g} N s", "push", until)
     return Extent(min(tail, float(tip[0])), max(tail, float(tip[0])), float(tip[2]) - 0.05, float(tip[2]) + 0.05)
 
 
