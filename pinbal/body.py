@@ -1,6 +1,21 @@
-"""A body: a conforming URDF loaded into Pinocchio with its limits, foot and push site."""
+"""A body: a conforming URDF loaded into Pinocchio with its limits, foot, push site and joint roles.
+
+Joint roles, used by the strategy rule (``pinbal.strategy``), come from the structure and from the
+URDF, never from a guess: the ankle is the one joint on the foot (q[0] in the chain order from the
+foot); knee, hip and shoulder are declared by a ``<pinbal role="hip"/>`` child of the joint's
+element. A joint that declares none and is named exactly ``knee``, ``hip`` or ``shoulder`` takes
+that role (the naming rule); any other joint has none.
+
+Angles follow the ``0 -1 0`` sign: a joint about ``0 1 0`` is loaded as ``0 -1 0`` with its limits
+negated, so its q, v and tau are the negated ones of the file's, and the same body written either
+way gives the same solution and cost (``pinbal.urdf_check``).
+"""
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -9,9 +24,10 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.errors import InputError
-from pinbal.urdf_check import foot_length_of
+from pinbal.urdf_check import ROLES, conforming_urdf
 
 BUILT_IN_BODIES = ("one_link", "two_link", "four_link")
+TEMPLATE = "template.urdf"  # in urdf/: `pinbal template` prints it
 
 
 @dataclass(frozen=True)
@@ -20,14 +36,18 @@ class Body:
 
     ``tau_limit`` are the URDF effort limits, the ankle's scaled by ``foot_scale`` (a half foot,
     0.5, halves the ankle torque that keeps the centre of pressure on the foot). ``q_lower`` and
-    ``q_upper`` are the URDF joint limits.
+    ``q_upper`` are the URDF joint limits in the ``0 -1 0`` sign. ``joint_roles[i]`` is the role of
+    q[i] (``"ankle"``, ``"knee"``, ``"hip"``, ``"shoulder"``, or ``""``); ``urdf_xml`` is the
+    normalised URDF that Pinocchio loaded.
     """
 
     name: str
     source: str  # how to load it again: a built-in name or the URDF's absolute path
     urdf_path: Path
+    urdf_xml: str
     model: pin.Model
     joint_names: tuple[str, ...]
+    joint_roles: tuple[str, ...]
     q_lower: np.ndarray
     q_upper: np.ndarray
     tau_limit: np.ndarray
@@ -40,17 +60,11 @@ class Body:
     def nq(self) -> int:
         return self.model.nq
 
-    def joint_index(self, name: str) -> int | None:
-        """Position of joint ``name`` in q, or None when the body has no such joint."""
-        return self.joint_names.index(name) if name in self.joint_names else None
-
 
 def urdf_path_of(body: str | Path) -> Path:
     """The URDF file of a built-in body name, or ``body`` itself as a path."""
     if str(body) in BUILT_IN_BODIES:
-        folder = resources.files("pinbal.urdf")  # the repository's urdf/, installed inside pinbal
-        with resources.as_file(folder / f"{body}.urdf") as path:
-            return Path(path)
+        return _packaged(f"{body}.urdf")
     path = Path(body)
     if path.suffix.lower() != ".urdf" and not path.exists():
         raise InputError(
@@ -59,41 +73,99 @@ def urdf_path_of(body: str | Path) -> Path:
     return path
 
 
+def template_urdf() -> str:
+    """The commented template of a body of one's own (``pinbal template > body.urdf``)."""
+    return _packaged(TEMPLATE).read_text()
+
+
+def _packaged(file: str) -> Path:
+    folder = resources.files("pinbal.urdf")  # the repository's urdf/, installed inside pinbal
+    with resources.as_file(folder / file) as path:
+        return Path(path)
+
+
 def load_body(body: str | Path, foot_scale: float = 1.0) -> Body:
     """Load a built-in body or a URDF path; ``foot_scale`` scales the foot and the ankle torque."""
     if not np.isfinite(foot_scale) or not 0.0 < foot_scale <= 1.0:
         raise InputError(f"foot scale {foot_scale} is outside (0, 1]")
     path = urdf_path_of(body)
-    foot_length = foot_length_of(path)
-    model = _pinocchio_model(path)
+    urdf = conforming_urdf(path)
+    model = _pinocchio_model(path, urdf.xml)
     joint_names = tuple(model.names[1:])
     if model.nq != model.nv or model.nq != len(joint_names):
         raise InputError(f"{path}: every joint must be a one-degree-of-freedom revolute joint")
-    if joint_names[0] != "ankle" and model.parents[1] != 0:
-        raise InputError(f"{path}: the first joint must connect the foot to the body")
     tau_limit = np.array(model.effortLimit, dtype=float)
     tau_limit[0] *= foot_scale
-    push_frame = model.getFrameId("push")
-    mass = float(sum(inertia.mass for inertia in model.inertias))
     built_in = str(body) in BUILT_IN_BODIES
     return Body(
         name=str(body) if built_in else path.stem,
         source=str(body) if built_in else str(path.resolve()),
         urdf_path=path,
+        urdf_xml=urdf.xml,
         model=model,
         joint_names=joint_names,
+        joint_roles=joint_roles(path, model, urdf.declared_roles),
         q_lower=np.array(model.lowerPositionLimit, dtype=float),
         q_upper=np.array(model.upperPositionLimit, dtype=float),
         tau_limit=tau_limit,
-        foot_length=foot_length * foot_scale,
+        foot_length=urdf.foot_length * foot_scale,
         foot_scale=float(foot_scale),
-        push_frame=push_frame,
-        total_mass=mass,
+        push_frame=model.getFrameId("push"),
+        total_mass=float(sum(inertia.mass for inertia in model.inertias)),
     )
 
 
-def _pinocchio_model(path: Path) -> pin.Model:
-    try:
-        return pin.buildModelFromUrdf(str(path))
-    except (RuntimeError, ValueError) as error:
-        raise InputError(f"{path}: Pinocchio cannot load it ({str(error).strip()})") from error
+def joint_roles(path: Path, model: pin.Model, declared: dict[str, str]) -> tuple[str, ...]:
+    """The role of each joint in q order: the ankle is the one joint on the foot, the others'
+    roles are declared (or given by the naming rule); each role belongs to one joint at most."""
+    names = list(model.names[1:])
+    on_foot = [name for name, parent in zip(names, model.parents[1:]) if parent == 0]
+    if len(on_foot) != 1:
+        raise InputError(f"{path}: joints {on_foot} all move on the foot; a pinbal body has one ankle")
+    roles = ["ankle"] + [declared.get(name, name if name in ROLES[1:] else "") for name in names[1:]]
+    for name, role in zip(names[1:], roles[1:]):
+        if role == "ankle":
+            raise InputError(f"{path}: joint '{name}' declares the role ankle, but the ankle is '{names[0]}', "
+                             "the joint on the foot")
+    for role in ROLES[1:]:
+        holders = [name for name, held in zip(names, roles) if held == role]
+        if len(holders) > 1:
+            raise InputError(f"{path}: joints {holders} all have the role {role}; give it to one")
+    return tuple(roles)
+
+
+def _pinocchio_model(path: Path, xml: str) -> pin.Model:
+    """Pinocchio's model of the normalised URDF; urdfdom's messages, which its C++ code writes on
+    file descriptor 2, are captured: a failure reports them in its one line, a success drops none
+    (they are written back as warnings)."""
+    with _captured_stderr() as said:
+        try:
+            model = pin.buildModelFromXML(xml)
+        except (RuntimeError, ValueError) as error:
+            failure = error
+        else:
+            failure = None
+    if failure is not None:
+        parser = f"; urdfdom: {' '.join(said)}" if said else ""
+        raise InputError(f"{path}: Pinocchio cannot load it ({str(failure).strip()}{parser})") from failure
+    for line in said:
+        print(f"pinbal: warning: {path}: urdfdom: {line}", file=sys.stderr)
+    return model
+
+
+@contextmanager
+def _captured_stderr():
+    """Point file descriptor 2 at a temporary file for the block; yields the list of its lines,
+    filled when the block ends (C++ writes to the descriptor, not to ``sys.stderr``)."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(line.strip() for line in sink.read().decode(errors="replace").splitlines() if line.strip())

@@ -127,6 +127,20 @@ cli.add_command(replay)
 
 
 @cli.command()
+def template():
+    """Print a commented template URDF for a body of your own, on standard output.
+
+    \b
+    Example:
+      pinbal template > body.urdf
+      pinbal solve --body body.urdf --push 5
+    """
+    from pinbal.body import template_urdf
+
+    click.echo(template_urdf(), nl=False)
+
+
+@cli.command()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
               show_default=True, help="Folder for the tables, claims report, figures and the resumable cache.")
 @click.option("--quick", is_flag=True,

@@ -21,7 +21,7 @@ def summarise(problem: BalanceProblem, controller: str, sim: Simulation, extra: 
         "body": body.source, "push": float(problem.push), "foot_scale": body.foot_scale,
         "controller": controller, "cost": problem.cost(sim.xs, sim.us),
         "falls": bool(sim.falls or not np.all(np.isfinite(sim.xs))), "ankle_saturated": sim.ankle_saturated,
-        "strategy": strategy_of(body.joint_names, sim.q, problem.push),
+        "strategy": strategy_of(body.joint_roles, sim.q, problem.push),
         "stop_impulse": sim.stop_impulse, "stops_reached": sim.stops_reached,
         "joints": list(body.joint_names), "q_min": sim.q.min(axis=0).tolist(),
         "q_max": sim.q.max(axis=0).tolist(), "tau_peak": np.abs(sim.us).max(axis=0).tolist(),

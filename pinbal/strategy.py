@@ -7,6 +7,10 @@
   direction the push tips the body, by more than COUNTER_ROTATION (the paper's sign of the hip
   strategy: "the ankle initially moves in a positive direction" for a forward push);
 - ``ankle``: otherwise (the ankle angle keeps the push's sign and the other joints follow).
+
+The joints are found by their roles (``pinbal.body.joint_roles``: the ankle is the joint on the
+foot, the others are declared in the URDF), and the angles are in the ``0 -1 0`` sign whatever
+the URDF's axes (``pinbal.urdf_check``), so the rule means the same on every body.
 """
 from __future__ import annotations
 
@@ -16,12 +20,11 @@ SQUAT_ANGLE = 0.3  # rad
 ARM_ANGLE = 1.0  # rad
 COUNTER_ROTATION = 0.01  # rad
 
-STRATEGIES = ("ankle", "hip", "squat", "arm")
 
-
-def strategy_of(joint_names: tuple[str, ...], q: np.ndarray, push: float) -> str:
-    """Label of the trajectory q (T, n) that followed a push (sign = direction)."""
-    index = {name: i for i, name in enumerate(joint_names)}
+def strategy_of(joint_roles: tuple[str, ...], q: np.ndarray, push: float) -> str:
+    """Label of the trajectory q (T, n) that followed a push (sign = direction); ``joint_roles[i]``
+    is the role of q[:, i] ("" for none)."""
+    index = {role: i for i, role in enumerate(joint_roles) if role}
     if "knee" in index and "hip" in index:
         knee, hip = q[:, index["knee"]], q[:, index["hip"]]
         if np.any((knee > SQUAT_ANGLE) & (hip < -SQUAT_ANGLE)):

@@ -64,7 +64,7 @@ def test_two_link_forward_reaches_the_constrained_optimum_to_25():
     assert sorted(checked) == [15.0, 17.5, 20.0, 22.5, 25.0]
     assert_agrees(checked)
     for push, (solution, _oracle, problem) in checked.items():
-        label = strategy_of(body.joint_names, solution.xs[:, : body.nq], push)
+        label = strategy_of(body.joint_roles, solution.xs[:, : body.nq], push)
         assert label == ("ankle" if push <= 15.0 else "hip"), (push, label)
 
 

@@ -136,7 +136,7 @@ def test_unreadable_file_in_process(tmp_path, monkeypatch):
 
     monkeypatch.setattr(urdf_check, "open", denied, raising=False)
     with pytest.raises(InputError, match="cannot read the URDF file \\(Permission denied\\); check its permissions"):
-        urdf_check.foot_length_of(urdf)
+        urdf_check.conforming_urdf(urdf)
 
 
 def test_debug_shows_the_traceback(tmp_path):

@@ -43,6 +43,7 @@
   </link>
 
   <joint name="knee" type="revolute">
+    <pinbal role="knee"/>  <!-- the role in the strategy rule -->
     <parent link="calf"/>
     <child link="thigh"/>
     <origin xyz="0 0 0.5"/>
@@ -63,6 +64,7 @@
   </link>
 
   <joint name="hip" type="revolute">
+    <pinbal role="hip"/>
     <parent link="thigh"/>
     <child link="torso"/>
     <origin xyz="0 0 0.5"/>
@@ -84,6 +86,7 @@
   </link>
 
   <joint name="shoulder" type="revolute">
+    <pinbal role="shoulder"/>
     <parent link="torso"/>
     <child link="arm"/>
     <origin xyz="0 0 1.0"/>

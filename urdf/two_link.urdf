@@ -41,6 +41,7 @@
   </link>
 
   <joint name="hip" type="revolute">
+    <pinbal role="hip"/>  <!-- the role in the strategy rule -->
     <parent link="leg"/>
     <child link="torso"/>
     <origin xyz="0 0 1.0"/>

@@ -6,7 +6,6 @@ the right and z is up) on a white background, with a grey ground line under the 
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ElementTree
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +15,7 @@ import meshcat.geometry as mg
 import meshcat.transformations as tf
 import numpy as np
 import pinocchio as pin
+from lxml import etree
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
@@ -127,8 +127,9 @@ def extent_of(body: Body, qs: np.ndarray) -> Extent:
 
 def visual_model(body: Body) -> pin.GeometryModel:
     """The URDF's visual geometry, the foot scaled along x by the body's foot scale."""
-    geometry = pin.buildGeomFromUrdf(body.model, str(body.urdf_path), pin.GeometryType.VISUAL)
-    visuals = len(ElementTree.parse(body.urdf_path).getroot().findall("link/visual"))
+    geometry = pin.buildGeomFromUrdfString(body.model, body.urdf_xml, pin.GeometryType.VISUAL,
+                                           package_dirs=[str(body.urdf_path.parent)])
+    visuals = len(etree.fromstring(body.urdf_xml).findall("link/visual"))
     if geometry.ngeoms != visuals:
         raise InputError(f"{body.urdf_path}: Pinocchio loaded {geometry.ngeoms} of its {visuals} <visual> elements")
     for item in geometry.geometryObjects:
