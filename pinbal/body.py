@@ -122,6 +122,9 @@ def joint_roles(path: Path, model: pin.Model, declared: dict[str, str]) -> tuple
     on_foot = [name for name, parent in zip(names, model.parents[1:]) if parent == 0]
     if len(on_foot) != 1:
         raise InputError(f"{path}: joints {on_foot} all move on the foot; a pinbal body has one ankle")
+    if declared.get(names[0], "ankle") != "ankle":
+        raise InputError(f"{path}: joint '{names[0]}' declares the role {declared[names[0]]}, but it is the "
+                         "joint on the foot: the ankle")
     roles = ["ankle"] + [declared.get(name, name if name in ROLES[1:] else "") for name in names[1:]]
     for name, role in zip(names[1:], roles[1:]):
         if role == "ankle":
@@ -135,9 +138,9 @@ def joint_roles(path: Path, model: pin.Model, declared: dict[str, str]) -> tuple
 
 
 def _pinocchio_model(path: Path, xml: str) -> pin.Model:
-    """Pinocchio's model of the normalised URDF; urdfdom's messages, which its C++ code writes on
-    file descriptor 2, are captured: a failure reports them in its one line, a success drops none
-    (they are written back as warnings)."""
+    """Pinocchio's model of the normalised URDF. urdfdom's messages, which its C++ code writes on
+    file descriptor 2, are captured and told in one line: in the error when it fails, else in one
+    warning (a part it could not read, such as a visual, is left out of the model)."""
     with _captured_stderr() as said:
         try:
             model = pin.buildModelFromXML(xml)
@@ -145,12 +148,19 @@ def _pinocchio_model(path: Path, xml: str) -> pin.Model:
             failure = error
         else:
             failure = None
+    told = "; ".join(_urdfdom_messages(said))
     if failure is not None:
-        parser = f"; urdfdom: {' '.join(said)}" if said else ""
-        raise InputError(f"{path}: Pinocchio cannot load it ({str(failure).strip()}{parser})") from failure
-    for line in said:
-        print(f"pinbal: warning: {path}: urdfdom: {line}", file=sys.stderr)
+        reason = f"urdfdom: {told}" if told else str(failure).strip()
+        raise InputError(f"{path}: Pinocchio cannot load it ({reason})") from failure
+    if told:
+        print(f"pinbal: warning: {path}: urdfdom: {told}", file=sys.stderr)
     return model
+
+
+def _urdfdom_messages(lines: list[str]) -> list[str]:
+    """urdfdom's error lines without their "Error:" prefix and "at line N in file.cpp" trailers."""
+    messages = (line.removeprefix("Error:").strip() for line in lines if not line.startswith("at line "))
+    return [message for message in messages if message]
 
 
 @contextmanager

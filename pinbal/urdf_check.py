@@ -45,8 +45,8 @@ def conforming_urdf(path: Path) -> ConformingUrdf:
     """Check the URDF at ``path`` against the conventions (InputError naming the fix if not)."""
     robot = _parse(path)
     where = f"{path}:"
-    links = {_name(link, where, "link"): link for link in robot.findall("link")}
-    joints = [_Joint.of(element, where) for element in robot.findall("joint")]
+    links = _named(robot.findall("link"), where, "link")
+    joints = [_Joint.of(element, where) for element in _named(robot.findall("joint"), where, "joint").values()]
     parents_of = _check_tree(where, links, joints)
     if parents_of["push"].type != "fixed":
         raise InputError(f"{where} the 'push' link must hang on a fixed joint")
@@ -85,11 +85,18 @@ def _parse(path: Path) -> etree._Element:
     return root
 
 
-def _name(element, where: str, kind: str) -> str:
-    name = element.get("name")
-    if not name:
-        raise InputError(f"{where} a <{kind}> element (line {element.sourceline}) has no name")
-    return name
+def _named(elements: list, where: str, kind: str) -> dict:
+    """The elements by name, each named once."""
+    by_name = {}
+    for element in elements:
+        name = element.get("name")
+        if not name:
+            raise InputError(f"{where} a <{kind}> element (line {element.sourceline}) has no name")
+        if name in by_name:
+            raise InputError(f"{where} two {kind}s are named '{name}' (lines {by_name[name].sourceline} and "
+                             f"{element.sourceline})")
+        by_name[name] = element
+    return by_name
 
 
 def _numbers(text: str | None, where: str, what: str) -> np.ndarray | None:
@@ -122,14 +129,14 @@ class _Joint:
 
     @classmethod
     def of(cls, element, where: str) -> _Joint:
-        name = _name(element, where, "joint")
+        name = element.get("name")
         ends = []
         for end in ("parent", "child"):
             tag = element.find(end)
             if tag is None or not tag.get("link"):
                 raise InputError(f"{where} joint '{name}' has no <{end} link=...>")
             ends.append(tag.get("link"))
-        return cls(element, name, element.get("type", ""), *ends, _declared_role(element, where, name))
+        return cls(element, name, element.get("type", "untyped"), *ends, _declared_role(element, where, name))
 
     def normalise(self) -> None:
         """Turn axis 0 1 0 into 0 -1 0 (limits negated and swapped); fill in a missing velocity."""
@@ -146,16 +153,14 @@ class _Joint:
 
 
 def _declared_role(element, where: str, joint: str) -> str | None:
-    declared = element.findall("pinbal")
-    if not declared:
-        return None
-    role = declared[0].get("role")
-    if len(declared) > 1 or role not in ROLES:
-        raise InputError(
-            f"{where} joint '{joint}' declares <pinbal role='{role}'/>{' more than once' if len(declared) > 1 else ''}"
-            f"; give one <pinbal role=.../> with a role among {', '.join(ROLES)}"
-        )
-    return role
+    roles = [tag.get("role") for tag in element.findall("pinbal")]
+    if len(roles) > 1:
+        raise InputError(f"{where} joint '{joint}' declares {len(roles)} roles ({', '.join(map(str, roles))}); "
+                         "give it one <pinbal role=.../>")
+    if roles and roles[0] not in ROLES:
+        raise InputError(f"{where} joint '{joint}' declares <pinbal role='{roles[0]}'/>: a role is one of "
+                         f"{', '.join(ROLES)}")
+    return roles[0] if roles else None
 
 
 def _check_tree(where: str, links: dict, joints: list[_Joint]) -> dict[str, _Joint]:

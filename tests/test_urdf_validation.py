@@ -1,9 +1,12 @@
 """Every bad URDF the issue lists gets one clear line naming the file and the fix, status 2.
 
 tests/test_cli.py covers malformed XML, no 'foot', no 'push', a wrong axis, a prismatic joint,
-zero mass, lower > upper and no foot box; these are the rest. The CLI runs as a subprocess,
-exactly as a user runs it.
+zero mass, lower > upper and no foot box; these are the rest, then the physics errors
+(PHYSICS_ERRORS: a push that moves nothing, a massless link, limits in degrees, no axis), the
+joint roles, urdfdom's messages, the filled-in velocity and ``pinbal template``. The CLI runs as a
+subprocess, exactly as a user runs it.
 """
+import json
 import os
 import subprocess
 import sys
@@ -24,6 +27,10 @@ def pinbal(*args):
 
 def lqr(path, *extra):
     return pinbal("lqr", "--body", str(path), "--push", "5", *extra)
+
+
+def solve(path, *extra):
+    return pinbal("solve", "--body", str(path), "--push", "5", "--horizon", "1", *extra)
 
 
 def assert_one_clear_line(result, path, message):
@@ -76,7 +83,7 @@ MUTATIONS = {
     "negative mass": (lambda s: s.replace('mass value="35"', 'mass value="-3"', 1), "link 'leg' has mass -3.0"),
     "NaN mass": (lambda s: s.replace('mass value="35"', 'mass value="nan"', 1), "link 'leg' has mass nan"),
     "non-numeric mass": (lambda s: s.replace('mass value="35"', 'mass value="heavy"', 1),
-                         "could not convert string to float: 'heavy'"),
+                         "link 'leg' <mass> value='heavy' is not a number"),
     "zero inertia": (lambda s: s.replace('iyy="2.9166666666666665"', 'iyy="0"', 1),
                      "link 'leg' has an inertia that is not positive definite"),
     "negative inertia": (lambda s: s.replace('ixx="2.9166666666666665"', 'ixx="-1"', 1),
@@ -102,6 +109,124 @@ def test_bad_urdf_is_named(tmp_path, name):
     assert text != TWO_LINK
     urdf.write_text(text)
     assert_one_clear_line(lqr(urdf), urdf, message)
+
+
+def joint_gets(joint, xml):
+    """Put ``xml`` first inside the <joint> element named ``joint``."""
+    return lambda s: s.replace(f'<joint name="{joint}" type="revolute">', f'<joint name="{joint}" type="revolute">{xml}')
+
+
+def on_four_link(mutate):
+    return lambda s: mutate(urdf_path_of("four_link").read_text())
+
+
+def without_inertial(link):
+    def mutate(text):
+        start = text.index(f'<link name="{link}">')
+        begin, end = text.index("<inertial>", start), text.index("</inertial>", start) + len("</inertial>")
+        return text[:begin] + text[end:]
+    return mutate
+
+
+SECOND_LEG = ('<joint name="other_ankle" type="revolute"><parent link="foot"/><child link="other_leg"/>'
+              f'<axis xyz="0 -1 0"/>{LIMIT}</joint><link name="other_leg"><inertial><mass value="1"/>'
+              '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>')
+
+PHYSICS_ERRORS = {
+    "push site fixed to the foot": (
+        lambda s: s.replace('<parent link="torso"/>\n    <child link="push"/>', '<parent link="foot"/>\n    <child link="push"/>'),
+        "the 'push' link is attached rigidly to the foot (no revolute joint between them), so a push there "
+        "moves nothing: hang it on a link that a joint moves"),
+    "a moving link without <inertial>": (
+        without_inertial("torso"),
+        "link 'torso' has no <inertial>: it would move as a massless link; give it a <mass> and <inertia> "
+        "(only 'push' and links fixed to the foot may have none)"),
+    "limits in degrees": (
+        lambda s: s.replace('lower="-1.5" upper="0.1"', 'lower="-90" upper="10"'),
+        "joint 'hip' has limits -90 to 10, beyond +-2 pi: they look like degrees; URDF angles are radians "
+        "(-1.571 to 0.1745)"),
+    "one limit beyond 2 pi": (lambda s: s.replace('upper="0.8"', 'upper="6.3"'), "joint 'ankle' has limits -0.4 to 6.3"),
+    "missing axis": (
+        lambda s: s.replace('<axis xyz="0 -1 0"/>', '', 1),
+        "joint 'ankle' has no <axis xyz=...> (URDF would turn it about 1 0 0, out of the sagittal plane): "
+        'add <axis xyz="0 -1 0"/>'),
+    "urdfdom cannot parse an origin": (
+        lambda s: s.replace('<origin xyz="0 0 1.0"/>', '<origin xyz="0 0 abc"/>', 1),
+        "Pinocchio cannot load it (urdfdom: Unable to parse component [abc] to a double (while parsing a vector "
+        "value); Malformed parent origin element for joint [hip]; joint xml is not initialized correctly)"),
+    "unknown role": (lambda s: s.replace('<pinbal role="hip"/>', '<pinbal role="waist"/>'),
+                     "joint 'hip' declares <pinbal role='waist'/>: a role is one of ankle, knee, hip, shoulder"),
+    "two roles on one joint": (joint_gets("hip", '<pinbal role="knee"/>'),
+                               "joint 'hip' declares 2 roles (knee, hip); give it one <pinbal role=.../>"),
+    "one role on two joints": (on_four_link(lambda s: s.replace('<pinbal role="knee"/>', '<pinbal role="hip"/>')),
+                               "joints ['knee', 'hip'] all have the role hip; give it to one"),
+    "the ankle with another role": (joint_gets("ankle", '<pinbal role="hip"/>'),
+                                    "joint 'ankle' declares the role hip, but it is the joint on the foot: the ankle"),
+    "the role ankle away from the foot": (
+        lambda s: s.replace('<pinbal role="hip"/>', '<pinbal role="ankle"/>'),
+        "joint 'hip' declares the role ankle, but the ankle is 'ankle', the joint on the foot"),
+    "a role on a fixed joint": (
+        lambda s: s.replace('<joint name="push_site" type="fixed">', '<joint name="push_site" type="fixed"><pinbal role="knee"/>'),
+        "joint 'push_site' is fixed: only a revolute joint can have a role"),
+    "two joints on the foot": (extra(SECOND_LEG), "joints ['ankle', 'other_ankle'] all move on the foot; "
+                               "a pinbal body has one ankle"),
+    "two links of one name": (extra('<link name="torso"/>'), "two links are named 'torso' (lines 51 and 70)"),
+}
+
+
+@pytest.mark.parametrize("name", PHYSICS_ERRORS)
+def test_physics_error_is_one_line(tmp_path, name):
+    mutate, message = PHYSICS_ERRORS[name]
+    urdf = tmp_path / "body.urdf"
+    text = mutate(TWO_LINK)
+    assert text != TWO_LINK
+    urdf.write_text(text)
+    assert_one_clear_line(solve(urdf), urdf, message)
+
+
+def lqr_summary(path):
+    result = pinbal("lqr", "--body", str(path), "--push", "5", "--quiet", "--json", "-")
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout), result.stderr
+
+
+def test_a_missing_velocity_is_filled_in_silently(tmp_path):
+    """urdfdom refuses a <limit> without velocity= (four 'Could not parse limit element' lines, then
+    no model); pinbal, which never uses it, fills it in: same cost as the body with velocities."""
+    urdf = tmp_path / "body.urdf"
+    urdf.write_text(TWO_LINK.replace(' velocity="100"', ''))
+    assert 'velocity' not in urdf.read_text()
+    summary, stderr = lqr_summary(urdf)
+    reference, _ = lqr_summary(urdf_path_of("two_link"))
+    assert summary["cost"] == reference["cost"] and summary["falls"] is False
+    assert "rror" not in stderr and "urdfdom" not in stderr and "warning" not in stderr
+
+
+def test_urdfdom_messages_on_a_loaded_body_are_one_warning_line(tmp_path):
+    """A visual urdfdom cannot read: the model loads without it, and what urdfdom wrote on file
+    descriptor 2 comes out as one warning line (no 'Error:' or 'at line N in link.cpp' lines)."""
+    urdf = tmp_path / "body.urdf"
+    urdf.write_text(TWO_LINK.replace('<cylinder radius="0.04" length="1.0"/>', '<cylinder radius="0.04"/>', 1))
+    result = lqr(urdf, "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.splitlines() == [
+        f"pinbal: warning: {urdf}: urdfdom: Cylinder shape must have both length and radius attributes; "
+        "Could not parse visual element for Link [leg]"]
+
+
+def test_the_template_loads_and_solves_as_printed(tmp_path):
+    from pinbal.body import load_body
+
+    printed = pinbal("template")
+    assert printed.returncode == 0 and printed.stderr == ""
+    urdf = tmp_path / "body.urdf"
+    urdf.write_text(printed.stdout)
+    result = solve(urdf)
+    assert result.returncode == 0, result.stderr
+    assert "balances" in result.stdout and "cost" in result.stdout
+    body = load_body(urdf)
+    assert body.joint_roles == ("ankle", "knee", "hip") and body.total_mass == pytest.approx(70.0)
+    assert body.foot_length == pytest.approx(0.2)
 
 
 def test_missing_file(tmp_path):
