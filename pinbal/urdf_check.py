@@ -106,7 +106,7 @@ def _numbers(text: str | None, where: str, what: str) -> np.ndarray | None:
     try:
         return np.array([float(word) for word in text.split()], dtype=float)
     except ValueError as error:
-        raise InputError(f"{where} {what} is not a number ({error})") from error
+        raise InputError(f"{where} {what} is not a number") from error
 
 
 def _number(element, attribute: str, where: str, what: str) -> float | None:

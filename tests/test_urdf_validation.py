@@ -101,19 +101,10 @@ MUTATIONS = {
 }
 
 
-@pytest.mark.parametrize("name", MUTATIONS)
-def test_bad_urdf_is_named(tmp_path, name):
-    mutate, message = MUTATIONS[name]
-    urdf = tmp_path / "body.urdf"
-    text = mutate(TWO_LINK)
-    assert text != TWO_LINK
-    urdf.write_text(text)
-    assert_one_clear_line(lqr(urdf), urdf, message)
-
-
 def joint_gets(joint, xml):
     """Put ``xml`` first inside the <joint> element named ``joint``."""
-    return lambda s: s.replace(f'<joint name="{joint}" type="revolute">', f'<joint name="{joint}" type="revolute">{xml}')
+    start = f'<joint name="{joint}" type="revolute">'
+    return lambda s: s.replace(start, start + xml)
 
 
 def on_four_link(mutate):
@@ -134,7 +125,8 @@ SECOND_LEG = ('<joint name="other_ankle" type="revolute"><parent link="foot"/><c
 
 PHYSICS_ERRORS = {
     "push site fixed to the foot": (
-        lambda s: s.replace('<parent link="torso"/>\n    <child link="push"/>', '<parent link="foot"/>\n    <child link="push"/>'),
+        lambda s: s.replace('<parent link="torso"/>\n    <child link="push"/>',
+                            '<parent link="foot"/>\n    <child link="push"/>'),
         "the 'push' link is attached rigidly to the foot (no revolute joint between them), so a push there "
         "moves nothing: hang it on a link that a joint moves"),
     "a moving link without <inertial>": (
@@ -145,7 +137,8 @@ PHYSICS_ERRORS = {
         lambda s: s.replace('lower="-1.5" upper="0.1"', 'lower="-90" upper="10"'),
         "joint 'hip' has limits -90 to 10, beyond +-2 pi: they look like degrees; URDF angles are radians "
         "(-1.571 to 0.1745)"),
-    "one limit beyond 2 pi": (lambda s: s.replace('upper="0.8"', 'upper="6.3"'), "joint 'ankle' has limits -0.4 to 6.3"),
+    "one limit beyond 2 pi": (lambda s: s.replace('upper="0.8"', 'upper="6.3"'),
+                              "joint 'ankle' has limits -0.4 to 6.3"),
     "missing axis": (
         lambda s: s.replace('<axis xyz="0 -1 0"/>', '', 1),
         "joint 'ankle' has no <axis xyz=...> (URDF would turn it about 1 0 0, out of the sagittal plane): "
@@ -166,7 +159,7 @@ PHYSICS_ERRORS = {
         lambda s: s.replace('<pinbal role="hip"/>', '<pinbal role="ankle"/>'),
         "joint 'hip' declares the role ankle, but the ankle is 'ankle', the joint on the foot"),
     "a role on a fixed joint": (
-        lambda s: s.replace('<joint name="push_site" type="fixed">', '<joint name="push_site" type="fixed"><pinbal role="knee"/>'),
+        lambda s: s.replace('type="fixed">', 'type="fixed"><pinbal role="knee"/>'),
         "joint 'push_site' is fixed: only a revolute joint can have a role"),
     "two joints on the foot": (extra(SECOND_LEG), "joints ['ankle', 'other_ankle'] all move on the foot; "
                                "a pinbal body has one ankle"),
@@ -174,14 +167,14 @@ PHYSICS_ERRORS = {
 }
 
 
-@pytest.mark.parametrize("name", PHYSICS_ERRORS)
-def test_physics_error_is_one_line(tmp_path, name):
-    mutate, message = PHYSICS_ERRORS[name]
+@pytest.mark.parametrize("run, name", [(lqr, name) for name in MUTATIONS] + [(solve, name) for name in PHYSICS_ERRORS])
+def test_bad_urdf_is_named(tmp_path, run, name):
+    mutate, message = {**MUTATIONS, **PHYSICS_ERRORS}[name]
     urdf = tmp_path / "body.urdf"
     text = mutate(TWO_LINK)
     assert text != TWO_LINK
     urdf.write_text(text)
-    assert_one_clear_line(solve(urdf), urdf, message)
+    assert_one_clear_line(run(urdf), urdf, message)
 
 
 def lqr_summary(path):
