@@ -9,7 +9,6 @@ import math
 import shutil
 import tempfile
 import weakref
-import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import meshcat.geometry as mg
 import meshcat.transformations as tf
 import numpy as np
 import pinocchio as pin
+from lxml import etree
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
@@ -148,8 +148,9 @@ def _box_corners(item: pin.GeometryObject) -> np.ndarray:
 def visual_model(body: Body) -> pin.GeometryModel:
     """The URDF's visual geometry, the foot scaled along x by the body's foot scale, and the links
     without a colour of their own in distinct colours of LINK_PALETTE."""
-    geometry = pin.buildGeomFromUrdf(body.model, str(body.urdf_path), pin.GeometryType.VISUAL)
-    robot = ElementTree.parse(body.urdf_path).getroot()
+    geometry = pin.buildGeomFromUrdfString(body.model, body.urdf_xml, pin.GeometryType.VISUAL,
+                                           package_dirs=[str(body.urdf_path.parent)])
+    robot = etree.fromstring(body.urdf_xml.encode())
     visuals = len(robot.findall("link/visual"))
     if geometry.ngeoms != visuals:
         raise InputError(f"{body.urdf_path}: Pinocchio loaded {geometry.ngeoms} of its {visuals} <visual> elements")
@@ -163,7 +164,7 @@ def visual_model(body: Body) -> pin.GeometryModel:
     return geometry
 
 
-def _links_without_colour(robot: ElementTree.Element) -> list[str]:
+def _links_without_colour(robot: etree._Element) -> list[str]:
     """Names of the links whose visuals have no <material> with a colour, inline or by name."""
     named = {m.get("name") for m in robot.findall("material") if m.find("color") is not None}
 
