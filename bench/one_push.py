@@ -18,6 +18,7 @@ import time
 from pinbal.body import load_body
 from pinbal.library import grid_pushes
 from pinbal.optimize import rank, solve_push
+from pinbal.settings import BalanceSettings
 
 
 def main() -> None:
@@ -33,7 +34,7 @@ def main() -> None:
         for foot in (1.0, 0.5):
             body, times = load_body(name, foot), []
             for direction in (1, -1):
-                for push in grid_pushes(direction, args.step, args.largest):
+                for push in grid_pushes(direction, BalanceSettings(grid_step=args.step, largest_push=args.largest)):
                     started = time.perf_counter()
                     optimum = solve_push(body, push)
                     times.append(time.perf_counter() - started)

@@ -1,5 +1,5 @@
 """Every grid push of a ``pinbal reproduce`` run against the direct-transcription oracle
-(tests/transcription.py: CasADi + IPOPT, hard bounds), started from its own starts and from
+(pinbal/testing/transcription.py: CasADi + IPOPT, hard bounds), started from its own starts and from
 pinbal's plan: does pinbal's plan balance where the oracle's does, and at what cost ratio.
 
     python bench/oracle_table.py OUT [--bodies four_link ...] [--json FILE]
@@ -12,18 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tests"))
-
-from pinbal.body import load_body  # noqa: E402
-from pinbal.problem import BalanceProblem  # noqa: E402
-from pinbal.reproduce import task_dir  # noqa: E402
-from transcription import oracle_cost  # noqa: E402
+from pinbal.body import load_body
+from pinbal.problem import BalanceProblem
+from pinbal.results import task_dir
+from pinbal.testing.transcription import oracle_cost
 
 TOLERANCE = 0.005
 

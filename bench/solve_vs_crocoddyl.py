@@ -1,6 +1,6 @@
 """pinbal's box-DDP against Crocoddyl's SolverBoxFDDP on the same balance problems.
 
-Both solvers start from the same trajectory and solve the same problem (tests/crocoddyl_reference.py
+Both solvers start from the same trajectory and solve the same problem (pinbal/testing/crocoddyl_reference.py
 builds it in Crocoddyl); one solve each. The initial trajectory is the rollout of pinbal's LQR
 closed loop ("lqr"), or, for the last case, of the closed-loop optimal policy of the 17.5 N s
 optimum (found by pinbal's solve_push, not timed), which is how pinbal's push ladder reaches the
@@ -18,20 +18,15 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
-
-import crocoddyl_reference  # noqa: E402
-from pinbal.body import load_body  # noqa: E402
-from pinbal.optimize import lqr_guess, policy_guess, solve_push  # noqa: E402
-from pinbal.problem import BalanceProblem  # noqa: E402
-from pinbal.simulate import falls  # noqa: E402
-from pinbal.solvers.boxddp import rollout, solve  # noqa: E402
+from pinbal.body import load_body
+from pinbal.optimize import lqr_guess, policy_guess, solve_push
+from pinbal.problem import BalanceProblem
+from pinbal.settings import BalanceSettings
+from pinbal.simulate import falls
+from pinbal.solvers.boxddp import rollout, solve
+from pinbal.testing import crocoddyl_reference
 
 CASES = (("two_link", 15.0, "lqr"), ("two_link", 20.0, "lqr"), ("four_link", 10.0, "lqr"),
          ("two_link", 20.0, "17.5 policy"))
@@ -93,7 +88,7 @@ def main(argv=None) -> None:
     print(header)
     print("-" * len(header))
     # box-DDP's backward pass is compiled (numba, cached on disk): load it before the timed calls
-    solve(BalanceProblem(load_body("one_link"), push=5.0, horizon=0.1), max_iterations=1)
+    solve(BalanceProblem(load_body("one_link"), 5.0, BalanceSettings(horizon=0.1)), max_iterations=1)
     summaries = []
     for name, push, seed in CASES:
         rows = run_case(name, push, seed, args.repeats, args.max_iterations)

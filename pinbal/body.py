@@ -9,9 +9,8 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.errors import InputError
+from pinbal.settings import BUILT_IN_BODIES
 from pinbal.urdf_check import foot_length_of
-
-BUILT_IN_BODIES = ("one_link", "two_link", "four_link")
 
 
 @dataclass(frozen=True)

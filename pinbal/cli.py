@@ -1,6 +1,13 @@
-"""The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline."""
+"""The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline.
+
+Light to import (``pinbal --help`` starts fast): the commands import the heavy modules
+(Pinocchio, numba, meshcat, matplotlib) when they run, and the commands defined elsewhere load
+through ``LAZY_COMMANDS``. Every PinbalError and SolverError is printed as one line,
+``pinbal: error: ...``: status 2 for bad input (InputError), 1 for the others.
+"""
 from __future__ import annotations
 
+import importlib
 import json
 import signal
 import sys
@@ -8,13 +15,10 @@ import traceback
 from pathlib import Path
 
 import click
-import numpy as np
 
-from pinbal.body import BUILT_IN_BODIES, load_body
-from pinbal.errors import InputError, Terminated
-from pinbal.problem import DEFAULT_HORIZON
-from pinbal.run import run_push, save_run, write_json
-from pinbal.viz.command import replay
+from pinbal.errors import InputError, PinbalError, Terminated
+from pinbal.settings import BUILT_IN_BODIES, DEFAULT, BalanceSettings
+from pinbal.solvers.errors import SolverError
 
 MAX_HORIZON = 120.0  # s
 SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm"}  # F: falls
@@ -29,7 +33,7 @@ def _common_options(command):
                      help="Horizontal impulse at mid-torso, N s; positive pushes forward (+x)."),
         click.option("--foot-scale", type=float, default=1.0, show_default=True,
                      help="Foot size relative to the URDF's; scales the ankle torque limit (0.5 = half foot)."),
-        click.option("--horizon", type=float, default=DEFAULT_HORIZON, show_default=True,
+        click.option("--horizon", type=float, default=DEFAULT.horizon, show_default=True,
                      help=f"Optimization and simulation horizon, s, above 0.1 and at most {MAX_HORIZON:g} (the "
                           "LQR value is the terminal cost; memory and time grow linearly with it)."),
         click.option("--velocity-weight", type=float, default=None,
@@ -48,22 +52,22 @@ def _common_options(command):
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False):
+    from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
+    from pinbal.results import write_json
+    from pinbal.run import run_push, save_run
+
     try:
         if not 0.1 < horizon <= MAX_HORIZON:
             raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
-        if velocity_weight is not None and not (np.isfinite(velocity_weight) and velocity_weight >= 0.0):
-            raise InputError(f"velocity weight {velocity_weight} must be finite and non-negative "
-                             "(a negative weight makes the criterion non-convex)")
+        settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight)
         body = load_body(body_name, foot_scale)
         progress = None if quiet else (lambda line: click.echo(f"  {line}", err=True))
-        run = run_push(body, push, controller, progress=progress, horizon=horizon,
-                       velocity_weight=velocity_weight)
-    except InputError as error:
+        run = run_push(body, push, controller, settings, progress)
+    except (PinbalError, SolverError) as error:
         if debug:
             traceback.print_exc()
-        click.echo(f"pinbal: error: {error}", err=True)
-        sys.exit(2)
-    summary = run.summary
+        _fail(error)
+    summary = run.summary.as_dict()
     json_to_stdout = json_path is not None and str(json_path) == "-"
     click.echo(_human_summary(summary), err=json_to_stdout)  # stdout stays pure JSON with --json -
     if summary.get("converged") is False:
@@ -95,7 +99,34 @@ def _human_summary(s: dict) -> str:
     )
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]}, invoke_without_command=True)
+LAZY_COMMANDS = {  # name: (module, command, its line in ``pinbal --help``)
+    "replay": ("pinbal.viz.command", "replay", "Replay a saved trajectory in meshcat, with a stroboscopic view."),
+}
+
+
+class _Commands(click.Group):
+    """pinbal's commands: those of LAZY_COMMANDS import their module when they run or show their help."""
+
+    def list_commands(self, ctx):
+        return sorted({*self.commands, *LAZY_COMMANDS})
+
+    def get_command(self, ctx, name):
+        if name in LAZY_COMMANDS and name not in self.commands:
+            module, command, _ = LAZY_COMMANDS[name]
+            self.add_command(getattr(importlib.import_module(module), command), name)
+        return self.commands.get(name)
+
+    def format_commands(self, ctx, formatter):
+        """The commands' help lines, without importing the lazy ones."""
+        names = self.list_commands(ctx)
+        limit = formatter.width - 6 - max(map(len, names))
+        rows = [(name, self.commands[name].get_short_help_str(limit) if name in self.commands
+                 else LAZY_COMMANDS[name][2]) for name in names]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]}, invoke_without_command=True)
 @click.version_option(package_name="pinbal", prog_name="pinbal")
 @click.pass_context
 def cli(context):
@@ -123,9 +154,6 @@ def lqr(**options):
     _run("lqr", **options)
 
 
-cli.add_command(replay)
-
-
 @cli.command()
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
               show_default=True, help="Folder for the tables, claims report, figures and the resumable cache.")
@@ -144,12 +172,12 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
     SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only."""
-    from pinbal.reproduce import reproduce as run_reproduction
-
     if jobs is not None and jobs < 1:
         click.echo("pinbal: error: --jobs must be at least 1", err=True)
         sys.exit(2)
     from pinbal.claims import headline
+    from pinbal.reproduce import reproduce as run_reproduction
+    from pinbal.results import direction_label
 
     report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies)
     for result in report["results"]:
@@ -159,7 +187,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
             sat = next((r["push"] for r in rows if r["ankle_saturated"]), None)
             labels = " ".join(f"{abs(r['push']):g}:{'F' if r['falls'] else SHORT_LABELS[r['strategy']]}" for r in rows)
             caught = " ".join(f"{abs(r['push']):g}" for r in rows if r["stops_reached"])
-            click.echo(f"{result['body']} foot {result['foot']:g} {'fwd' if result['direction'] > 0 else 'bwd'} "
+            click.echo(f"{result['body']} foot {result['foot']:g} {direction_label(result['direction'])} "
                        f"{controller}: saturates {sat}, falls {fall}; {labels}"
                        + (f"; caught by a joint stop at {caught}" if caught else ""))
     click.echo(f"claims: {headline(report['claims'])} Exchange improvements: "
@@ -169,6 +197,12 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
 
 def _raise_terminated(signum, frame):
     raise Terminated
+
+
+def _fail(error: Exception):
+    """An error as one line on stderr; exit status 2 for bad input, 1 for the others."""
+    click.echo(f"pinbal: error: {error}", err=True)
+    sys.exit(2 if isinstance(error, InputError) else 1)
 
 
 def main() -> None:
@@ -183,6 +217,8 @@ def main() -> None:
     except click.ClickException as error:
         click.echo(f"pinbal: error: {error.format_message()}", err=True)
         sys.exit(2)
+    except (PinbalError, SolverError) as error:
+        _fail(error)
     sys.exit(status if isinstance(status, int) else 0)
 
 

@@ -2,8 +2,9 @@
 
     L(x, u) = T (wq |q|^2 + wv |v|^2 + wt |u|^2) = x'Qx + u'Ru.
 
-wq = 1, wt = 0.002; wv = 0 for the one- and two-link bodies and 1 for the four-link body. The
-joint bounds are constraints of the optimization (``pinbal.problem``), not terms of L.
+wq = ANGLE_WEIGHT = 1, wt = TORQUE_WEIGHT = 0.002 (defined here only); wv is the body's
+(``pinbal.settings.BODY_SETTINGS``: 0 for the one- and two-link bodies, 1 for the four-link body).
+The joint bounds are constraints of the optimization (``pinbal.problem``), not terms of L.
 """
 from __future__ import annotations
 
@@ -13,11 +14,6 @@ import numpy as np
 
 ANGLE_WEIGHT = 1.0
 TORQUE_WEIGHT = 0.002
-
-
-def default_velocity_weight(body_name: str) -> float:
-    """The paper penalises joint velocities on the four-link body only."""
-    return 1.0 if body_name == "four_link" else 0.0
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,7 @@ import pinocchio as pin
 
 from pinbal.body import Body
 from pinbal.joint_stops import JointStops
-
-TIME_STEP = 0.01
+from pinbal.settings import TIME_STEP
 
 
 def _symmetric(upper: np.ndarray) -> np.ndarray:

@@ -1,7 +1,13 @@
-"""Errors a user can fix (the CLI prints them as one line and exits with status 2), and SIGTERM."""
+"""pinbal's errors: every error pinbal raises on purpose derives from PinbalError, and the CLI
+prints each as one ``pinbal: error: ...`` line (the solvers' own, ``pinbal.solvers.errors``, too).
+``Terminated`` is SIGTERM, no error."""
 
 
-class InputError(ValueError):
+class PinbalError(Exception):
+    """An error of pinbal's, with a message that says what went wrong."""
+
+
+class InputError(PinbalError, ValueError):
     """Bad input (a body, a push, a result file): the message says what is wrong and how to fix it."""
 
 

@@ -26,6 +26,7 @@ from itertools import combinations
 
 import numpy as np
 from pinbal.body import Body
+from pinbal.solvers.errors import ComplementarityInfeasible
 
 TOLERANCE = 1e-12  # on impulses and limit violations, against round-off
 
@@ -71,7 +72,7 @@ class JointStops:
                 released = np.where(trial == 0, candidates, 0)
                 if np.all(trial[trial != 0] * impulse <= TOLERANCE) and not self._past(q, v_next, released).any():
                     return v_next, trial, impulse
-        raise FloatingPointError("joint stops: the stops' complementarity problem has no solution")
+        raise ComplementarityInfeasible("joint stops: the stops' complementarity problem has no solution")
 
     def _past(self, q, v_next, released):
         """Released candidates that the step carries past the limit on their side."""

@@ -3,10 +3,12 @@
 Library (the paper's "optimal trajectories from a grid of starting points ... information is
 exchanged between trajectories"):
 
+The counts and the grid are the library's ``pinbal.settings.BalanceSettings``.
+
 1. The push grid ``step, 2 step, ..., max`` (with the direction's sign) is solved by the
    continuation ladder of ``pinbal.optimize.ladder_solutions``; every accepted rung (the grid
    pushes and any halving rungs in between) becomes a library trajectory.
-2. Random starts: RANDOM_STARTS seeded states near the grid (the upright body just after a
+2. Random starts: ``random_starts`` seeded states near the grid (the upright body just after a
    uniformly drawn push in the grid's range, plus normal noise of ANGLE_NOISE rad on the angles
    and VELOCITY_NOISE rad/s on the velocities), each solved from its nearest library neighbour's
    policy and the LQR (``optimize.best_of``); the balanced ones join the library.
@@ -16,8 +18,8 @@ exchanged between trajectories"):
    open loop (``controls_guess``) and from its states and controls as a multiple-shooting start
    (``states_guess``; these two from balanced neighbours only). The result replaces the start's
    trajectory when it ranks better (``optimize.rank``: not falling first, then feasible, then
-   cost). Each guess is screened for SCREEN_ITERATIONS iterations and refined (up to
-   EXCHANGE_ITERATIONS) only when the screen already ranks better (falls, then cost; a screen may
+   cost). Each guess is screened for ``screen_iterations`` iterations and refined (up to
+   ``exchange_iterations``) only when the screen already ranks better (falls, then cost; a screen may
    still have gaps). Every solve keeps the joint bounds as constraints, warm-started with the
    neighbour's multipliers (``optimize.warm_solve``). Sweeps repeat until one improves nothing
    (at most ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
@@ -37,17 +39,12 @@ from typing import Callable
 import numpy as np
 
 from pinbal.body import Body
-from pinbal.optimize import (
-    SCREEN_ITERATIONS, best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solve,
-)
+from pinbal.optimize import best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solve
 from pinbal.perturbation import pushed_state
-from pinbal.problem import BOUND_MARGIN, BalanceProblem
-from pinbal.simulate import Controller, falls
+from pinbal.problem import BalanceProblem
+from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.boxddp import Guess, Solution
 
-EXCHANGE_ITERATIONS = 100
-MAX_SWEEPS = 3
-RANDOM_STARTS = 3
 ANGLE_NOISE = 0.01  # rad
 VELOCITY_NOISE = 0.05  # rad/s
 ANGLE_SCALE = 0.25  # rad
@@ -70,26 +67,31 @@ class Library:
     entries: dict[float, Entry]
     log: list[dict] = field(default_factory=list)
     sweeps: int = 0
+    settings: BalanceSettings = DEFAULT  # those of its problems
 
     def grid(self) -> list[float]:
         return sorted((p for p, e in self.entries.items() if e.on_grid), key=abs)
 
 
-def grid_pushes(direction: int, step: float = 2.5, largest: float = 25.0) -> list[float]:
-    count = int(round(largest / step))
-    return [float(direction * step * i) for i in range(1, count + 1)]
+def grid_pushes(direction: int, settings: BalanceSettings = DEFAULT) -> list[float]:
+    """The library grid of one direction, by size: ``grid_step`` up to ``largest_push`` and the
+    ``extra_pushes``, with the direction's sign."""
+    count = int(round(settings.largest_push / settings.grid_step))
+    grid = {float(direction * settings.grid_step * i) for i in range(1, count + 1)}
+    return sorted(grid | {direction * abs(p) for p in settings.extra_pushes}, key=abs)
 
 
 def ladder_library(
-    body: Body, pushes: list[float], progress: Callable[[str], None] | None = None, **problem_options
+    body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT,
+    progress: Callable[[str], None] | None = None,
 ) -> Library:
     """Step 1: the continuation ladder over ``pushes`` (one sign, increasing size)."""
     direction = int(np.sign(pushes[0]))
     grid = {round(p, 6) for p in pushes}
     entries = {}
-    for push, problem, solution, seed, _solves in ladder_solutions(body, pushes, progress, **problem_options):
+    for push, problem, solution, seed, _solves in ladder_solutions(body, pushes, settings, progress):
         entries[push] = Entry(push, problem, solution, seed, round(push, 6) in grid)
-    return Library(body, direction, entries)
+    return Library(body, direction, entries, settings=settings)
 
 
 def controls_guess(solution: Solution) -> Guess:
@@ -97,30 +99,30 @@ def controls_guess(solution: Solution) -> Guess:
     return Guess(us=solution.us, xs=solution.xs, K=np.zeros_like(solution.K))
 
 
-def random_start_states(body: Body, pushes: list[float], count: int, seed: int) -> list[tuple[float, np.ndarray]]:
-    """``count`` seeded (push, start state) pairs near the grid ``pushes`` (see module docstring)."""
+def random_start_states(
+    body: Body, pushes: list[float], count: int, seed: int, margin: float = DEFAULT.limit_margin,
+) -> list[tuple[float, np.ndarray]]:
+    """``count`` seeded (push, start state) pairs near the grid ``pushes`` (see module docstring),
+    the angles ``margin`` inside the joint bounds."""
     rng = np.random.default_rng(seed)
     sizes = np.abs(pushes)
     starts = []
     for _ in range(count):
         push = float(np.sign(pushes[0]) * rng.uniform(sizes.min(), sizes.max()))
         x0 = pushed_state(body, push)
-        x0[: body.nq] = np.clip(rng.normal(0.0, ANGLE_NOISE, body.nq), body.q_lower + BOUND_MARGIN,
-                                body.q_upper - BOUND_MARGIN)
+        x0[: body.nq] = np.clip(rng.normal(0.0, ANGLE_NOISE, body.nq), body.q_lower + margin, body.q_upper - margin)
         x0[body.nq:] += rng.normal(0.0, VELOCITY_NOISE, body.nq)
         starts.append((push, x0))
     return starts
 
 
-def add_random_starts(
-    library: Library, count: int = RANDOM_STARTS, seed: int = 0,
-    progress: Callable[[str], None] | None = None, **problem_options,
-) -> Library:
-    """Step 2, in place: solve seeded random starts and add the balanced ones."""
+def add_random_starts(library: Library, seed: int = 0, progress: Callable[[str], None] | None = None) -> Library:
+    """Step 2, in place: solve ``settings.random_starts`` seeded random starts and add the balanced ones."""
+    settings = library.settings
     pushes = sorted(library.entries, key=abs)
-    for push, x0 in random_start_states(library.body, pushes, count, seed):
+    for push, x0 in random_start_states(library.body, pushes, settings.random_starts, seed, settings.limit_margin):
         nearest = library.entries[min(pushes, key=lambda p: abs(p - push))]
-        problem = BalanceProblem(library.body, push, start=x0, **problem_options)
+        problem = BalanceProblem(library.body, push, settings, start=x0)
         seed_name, solution, _ = best_of(problem, nearest.solution, explore=False)
         balanced = not any(rank(problem, solution)[:2])
         if balanced:
@@ -130,13 +132,12 @@ def add_random_starts(
     return library
 
 
-def exchange(
-    library: Library, max_sweeps: int = MAX_SWEEPS, iterations: int = EXCHANGE_ITERATIONS,
-    progress: Callable[[str], None] | None = None,
-) -> Library:
+def exchange(library: Library, progress: Callable[[str], None] | None = None) -> Library:
     """Step 3: exchange sweeps between neighbouring starts, in place; returns the library."""
     guesses = {"policy": policy_guess, "controls": controls_guess, "states": states_guess}
-    for sweep in range(1, max_sweeps + 1):
+    settings = library.settings
+    iterations = settings.exchange_iterations
+    for sweep in range(1, settings.max_sweeps + 1):
         improved = 0
         starts = sorted(library.entries)
         for index, push in enumerate(starts):
@@ -146,7 +147,7 @@ def exchange(
                     neighbour_entry = library.entries[neighbour]
                     if kind != "policy" and rank(neighbour_entry.problem, source)[0]:
                         continue  # a falling neighbour's controls or states only fall again
-                    candidate = warm_solve(entry.problem, make_guess(source), source, SCREEN_ITERATIONS)
+                    candidate = warm_solve(entry.problem, make_guess(source), source, settings.screen_iterations)
                     old, new = rank(entry.problem, entry.solution), rank(entry.problem, candidate)
                     if not candidate.converged and (new[0], new[2]) < (old[0], old[2]):  # promising: refine it
                         candidate = warm_solve(entry.problem, states_guess(candidate), candidate, iterations)
@@ -172,13 +173,13 @@ def exchange(
 
 
 def build_library(
-    body: Body, pushes: list[float], max_sweeps: int = MAX_SWEEPS, random_starts: int = RANDOM_STARTS,
-    seed: int = 0, progress: Callable[[str], None] | None = None, **problem_options,
+    body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, seed: int = 0,
+    progress: Callable[[str], None] | None = None,
 ) -> Library:
     """Steps 1-3 of the module docstring."""
-    library = ladder_library(body, pushes, progress, **problem_options)
-    add_random_starts(library, random_starts, seed, progress, **problem_options)
-    return exchange(library, max_sweeps, progress=progress)
+    library = ladder_library(body, pushes, settings, progress)
+    add_random_starts(library, seed, progress)
+    return exchange(library, progress)
 
 
 class LibraryPolicy:
@@ -202,7 +203,3 @@ class LibraryPolicy:
         j = self.nearest(x)
         self.chosen.append(j)
         return np.clip(self.us[j] + self.K[j] @ (x - self.xs[j]), -self.limit, self.limit)
-
-
-def policy_of(library: Library) -> Controller:
-    return LibraryPolicy(library.body, [e.solution for e in library.entries.values()])

@@ -2,9 +2,9 @@
 
 A single cold-started DDP falls into local minima for large pushes (a falling solution at
 17.5 N s next to a balancing hip strategy, on the two-link body). ``solve_push`` climbs a ladder
-of pushes (the paper's 2.5 N s grid, in the push's direction, up to the push). At each rung it
-screens several initial guesses for SCREEN_ITERATIONS iterations and refines every one that
-does not fall (the cheapest when all fall), keeping the best:
+of pushes (the settings' grid, the paper's 2.5 N s, in the push's direction, up to the push). At
+each rung it screens several initial guesses for ``settings.screen_iterations`` iterations and
+refines every one that does not fall (the cheapest when all fall), keeping the best:
 
 - the closed-loop rollout of the previous rung's optimal feedback law (continuation in push size),
 - the previous rung's states and controls as a multiple-shooting start (``states_guess``: box-DDP
@@ -35,16 +35,13 @@ import numpy as np
 
 from pinbal.body import Body
 from pinbal.problem import BalanceProblem
+from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.simulate import falls
 from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
 from pinbal.solvers.boxddp import Guess, Solution
 
-GRID_STEP = 2.5  # N s
-SCREEN_ITERATIONS = 15
 PULSE_SECONDS = 0.1
-MAX_ITERATIONS = 500  # inner iterations over all outer ones: the augmented Lagrangian needs several
 MAX_HALVINGS = 3
-FALLING_ITERATIONS = 30  # iterating longer has not turned a falling candidate into a balance
 FEASIBLE = 1e-6  # rad: the largest bound violation of an accepted plan
 STIFF_PENALTY = 1e3  # the stiff start of the LQR plan's second screen
 
@@ -115,11 +112,12 @@ NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_gu
 
 
 def _screen(problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None) -> dict[str, Solution]:
-    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, SCREEN_ITERATIONS)
+    iterations = problem.settings.screen_iterations
+    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, iterations)
                 for name, guess in guesses.items()}
     if "lqr plan" in guesses:
         screened["lqr plan, stiff"] = solve_constrained(problem, guesses["lqr plan"], penalty=STIFF_PENALTY,
-                                                        max_iterations=SCREEN_ITERATIONS)
+                                                        max_iterations=iterations)
     return screened
 
 
@@ -151,16 +149,18 @@ def best_of(
         name = min(screened, key=lambda key: rank(problem, screened[key]))
         best = screened[name]
         if explore and not best.converged:
-            best, solves = warm_solve(problem, states_guess(best), best, FALLING_ITERATIONS), solves + 1
+            best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations)
+            solves += 1
         return name, best, solves
     for name, candidate in standing.items():
         if not candidate.converged:
-            standing[name], solves = warm_solve(problem, states_guess(candidate), candidate, MAX_ITERATIONS), solves + 1
+            standing[name] = warm_solve(problem, states_guess(candidate), candidate, problem.settings.refine_iterations)
+            solves += 1
     name = min(standing, key=lambda key: rank(problem, standing[key]))
     return name, standing[name], solves
 
 
-def ladder(push: float, step: float = GRID_STEP) -> list[float]:
+def ladder(push: float, step: float = DEFAULT.grid_step) -> list[float]:
     """Pushes step, 2 step, ... below |push| (with its sign), then push itself."""
     rungs = [float(np.sign(push) * step * i) for i in range(1, int(abs(push) / step + 1e-9) + 1)]
     if not rungs or abs(rungs[-1] - push) > 1e-9:
@@ -169,7 +169,7 @@ def ladder(push: float, step: float = GRID_STEP) -> list[float]:
 
 
 def ladder_solutions(
-    body: Body, rungs: list[float], progress: Callable[[str], None] | None = None, **problem_options
+    body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
 ) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
     """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
     accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
@@ -183,7 +183,7 @@ def ladder_solutions(
     halvings = 0
     while pending:
         rung = pending.pop(0)
-        problem = BalanceProblem(body, rung, **problem_options)
+        problem = BalanceProblem(body, rung, settings)
         can_halve = previous is not None and not previous_falls and halvings < MAX_HALVINGS
         seed, solution, count = best_of(problem, previous, explore=not can_halve)
         solves += count
@@ -203,11 +203,12 @@ def ladder_solutions(
 
 
 def solve_push(
-    body: Body, push: float, progress: Callable[[str], None] | None = None, **problem_options
+    body: Body, push: float, settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
-    (``ladder_solutions`` over ``ladder(push)``; the last rung is ``push``)."""
+    (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``)."""
     total = 0
-    for _rung, problem, solution, seed, solves in ladder_solutions(body, ladder(push), progress, **problem_options):
+    rungs = ladder(push, settings.grid_step)
+    for _rung, problem, solution, seed, solves in ladder_solutions(body, rungs, settings, progress):
         total += solves
     return Optimum(problem=problem, solution=solution, seed=seed, solves=total)

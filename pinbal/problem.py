@@ -7,55 +7,45 @@ Constraints (``pinbal.solvers.augmented_lagrangian``), at the knots i = 1..N (x_
 
     q_i - (q_upper - m) <= 0,    (q_lower + m) - q_i <= 0,
 
-every joint's URDF bounds, the ankle's included, tightened by BOUND_MARGIN = m so that a plan
-that meets them to the solver's tolerance (1e-7 rad) never touches the simulation's stops.
+every joint's URDF bounds, the ankle's included, tightened by m = ``settings.limit_margin`` so that
+a plan that meets them to the solver's tolerance (1e-7 rad) never touches the simulation's stops.
+The time step, horizon and weights are the ``pinbal.settings.BalanceSettings`` given.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from pinbal.body import Body
-from pinbal.criterion import Criterion, default_velocity_weight
-from pinbal.dynamics import TIME_STEP, Dynamics
+from pinbal.criterion import Criterion
+from pinbal.dynamics import Dynamics
 from pinbal.lqr import upright_lqr
 from pinbal.perturbation import pushed_state
+from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.boxddp import Derivatives
-
-DEFAULT_HORIZON = 4.0  # seconds
-BOUND_MARGIN = 1e-6  # rad
 
 
 class BalanceProblem:
     """Implements pinbal.solvers.boxddp.Problem, with constraints, for a pushed body."""
 
-    def __init__(
-        self,
-        body: Body,
-        push: float,
-        horizon: float = DEFAULT_HORIZON,
-        velocity_weight: float | None = None,
-        angle_weight: float = 1.0,
-        torque_weight: float = 0.002,
-        dt: float = TIME_STEP,
-        start: np.ndarray | None = None,
-    ):
+    def __init__(self, body: Body, push: float, settings: BalanceSettings = DEFAULT,
+                 start: np.ndarray | None = None):
         """``start``: a start state other than the upright body just after ``push`` (a library's
         random start near the push grid)."""
-        if velocity_weight is None:
-            velocity_weight = default_velocity_weight(body.name)
         self.body = body
         self.push = float(push)
-        self.dt = dt
+        self.settings = settings
+        self.dt = dt = settings.time_step
         self.dynamics = Dynamics(body, dt)
-        self.criterion = Criterion(dt=dt, joints=body.nq, angle_weight=angle_weight,
-                                   velocity_weight=velocity_weight, torque_weight=torque_weight)
+        self.criterion = Criterion(dt=dt, joints=body.nq, angle_weight=settings.angle_weight,
+                                   velocity_weight=settings.velocity_weight_of(body),
+                                   torque_weight=settings.torque_weight)
         self.lqr = upright_lqr(self.dynamics, self.criterion)
         self.x0 = pushed_state(body, push) if start is None else np.array(start, dtype=float)
-        self.horizon = int(round(horizon / dt))
+        self.horizon = int(round(settings.horizon / dt))
         self.u_lower = -body.tau_limit
         self.u_upper = body.tau_limit
-        self.q_lower = body.q_lower + BOUND_MARGIN
-        self.q_upper = body.q_upper - BOUND_MARGIN
+        self.q_lower = body.q_lower + settings.limit_margin
+        self.q_upper = body.q_upper - settings.limit_margin
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         return self.dynamics.step(x, u)

@@ -32,39 +32,31 @@ from pathlib import Path
 
 import numpy as np
 
-from pinbal.body import load_body
+from tqdm import tqdm
+
+from pinbal.body import BUILT_IN_BODIES, Body, load_body
+from pinbal.claims import write_claims
 from pinbal.errors import Terminated
-from pinbal.library import RANDOM_STARTS, Entry, Library, LibraryPolicy, build_library, grid_pushes
+from pinbal.library import Entry, Library, LibraryPolicy, build_library, grid_pushes
 from pinbal.problem import BalanceProblem
-from pinbal.results import summarise, without_stops
-from pinbal.run import atomic_write, remove_partial_files, write_json
-from pinbal.simulate import falls, feedback_controller, linear_controller, simulate
+from pinbal.results import (
+    SUMMARY_FIELDS, atomic_write, direction_label, push_name, remove_partial_files, summarise, task_dir, write_json,
+)
+from pinbal.run import without_stops
+from pinbal.settings import DEFAULT, QUICK, BalanceSettings
+from pinbal.simulate import Controller, Simulation, falls, feedback_controller, linear_controller, simulate
 from pinbal.solvers.augmented_lagrangian import violation
 from pinbal.solvers.boxddp import Solution
 
-BODIES = ("one_link", "two_link", "four_link")
 FEET = (1.0, 0.5)
 CONTROLLERS = ("ddp", "library", "library_loo", "lqr")
-# --quick: a 5 N s grid plus 17.5 N s, so the two-link ankle -> hip transition (15 -> 17.5) is seen;
-# up to 20 N s, one random start and one exchange sweep, to stay under 3 minutes on 2 cores
-QUICK_OPTIONS = {"step": 5.0, "largest": 20.0, "extra_pushes": (17.5,), "random_starts": 1, "max_sweeps": 1}
-FULL_OPTIONS = {"step": 2.5}
-SUMMARY_KEYS = ("body", "push", "foot_scale", "controller", "cost", "falls", "ankle_saturated", "strategy")
-
-
-def task_dir(out: Path, body: str, foot: float, direction: int) -> Path:
-    return Path(out) / "cache" / f"{body}_foot{foot:g}" / ("forward" if direction > 0 else "backward")
-
-
-def _push_name(push: float) -> str:
-    return f"{push:+07.3f}"
 
 
 # ---------------------------------------------------------------- cache
 def _read_summary(path: Path) -> dict | None:
     try:
         data = json.loads(path.read_text())
-        if not all(key in data for key in SUMMARY_KEYS):
+        if not all(key in data for key in SUMMARY_FIELDS):
             return None
         with np.load(path.with_suffix(".npz")) as arrays:
             arrays["q"], arrays["tau"], arrays["t"]
@@ -98,7 +90,7 @@ def save_library(folder: Path, library: Library) -> None:
     write_json(folder / "exchange_log.json", {"sweeps": library.sweeps, "improvements": library.log})
 
 
-def load_library(folder: Path, body, **problem_options) -> Library | None:
+def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT) -> Library | None:
     try:
         log = json.loads((folder / "exchange_log.json").read_text())
         with np.load(folder / "library.npz") as data:
@@ -109,66 +101,40 @@ def load_library(folder: Path, body, **problem_options) -> Library | None:
                 xs, us, K = data["xs"][i], data["us"][i], data["K"][i]
                 solution = Solution(xs=xs, us=us, k=np.zeros_like(us), K=K, Vx=np.empty(0), Vxx=np.empty(0),
                                     cost=float(data["costs"][i]), iterations=0, converged=True, reason="cached")
-                problem = BalanceProblem(body, push, start=xs[0], **problem_options)
+                problem = BalanceProblem(body, push, settings, start=xs[0])
                 entries[push] = Entry(push, problem, solution,
                                       str(data["seeds"][i]), bool(data["on_grid"][i]))
         direction = int(np.sign(next(iter(entries))))
-        return Library(body, direction, entries, log["improvements"], int(log["sweeps"]))
+        return Library(body, direction, entries, log["improvements"], int(log["sweeps"]), settings)
     except Exception:
         return None
 
 
 # ---------------------------------------------------------------- one task
-def run_task(
-    body_name: str, foot: float, direction: int, out: Path, step: float = 2.5, largest: float = 25.0,
-    extra_pushes: tuple[float, ...] = (), max_sweeps: int = 3, random_starts: int = RANDOM_STARTS,
-    **problem_options,
-) -> dict:
-    """Library, exchange and the three controllers for every grid push of one direction."""
+def run_task(body_name: str, foot: float, direction: int, out: Path, settings: BalanceSettings = DEFAULT) -> dict:
+    """Library, exchange and the controllers for every grid push of one direction."""
     started = time.perf_counter()
     folder = task_dir(out, body_name, foot, direction)
     folder.mkdir(parents=True, exist_ok=True)
     body = load_body(body_name, foot)
-    pushes = sorted(set(grid_pushes(direction, step, largest)) | {direction * abs(p) for p in extra_pushes}, key=abs)
+    pushes = grid_pushes(direction, settings)
     rows, computed, cached = [], [], []
-    library = load_library(folder, body, **problem_options)
+    library = load_library(folder, body, settings)
     if library is not None and not all(any(abs(p - q) < 1e-9 for q in library.entries) for p in pushes):
         library = None
     stale = library is None  # summaries of the library's controllers without their library: recompute
     for push in pushes:
         for controller in CONTROLLERS:
-            path = folder / f"{_push_name(push)}_{controller}.json"
+            path = folder / f"{push_name(push)}_{controller}.json"
             summary = None if (stale and controller != "lqr") else _read_summary(path)
             if summary is not None:
                 rows.append(summary)
                 cached.append(path.name)
                 continue
-            problem = BalanceProblem(body, push, **problem_options)
-            extra = {}
-            if controller == "lqr":
-                law = linear_controller(problem.lqr.gain)
-            else:
-                if library is None:
-                    library = build_library(body, pushes, max_sweeps, random_starts, **problem_options)
-                    save_library(folder, library)
-                entry = library.entries[push]
-                solution = entry.solution
-                open_loop = problem.cost(solution.xs, solution.us)
-                extra = {"seed": entry.seed, "optimized_cost": float(solution.cost), "open_loop_cost": open_loop,
-                         "open_loop_falls": falls(body, solution.xs),
-                         "plan_violation": violation(problem, solution.xs, solution.us)}
-                if controller == "ddp":
-                    law = feedback_controller(solution.xs, solution.us, solution.K)
-                elif controller == "library":
-                    law = LibraryPolicy(body, [e.solution for e in library.entries.values()])
-                else:  # leave-one-out: the push's own trajectory is not in the library
-                    law = LibraryPolicy(body, [e.solution for p, e in library.entries.items() if abs(p - push) > 1e-9])
-            sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
-            summary = summarise(problem, controller, sim, extra)
-            if controller.startswith("library"):
-                summary["library_trajectories"] = law.trajectories
-                summary["distinct_knots_used"] = len(set(law.chosen))
-            summary.update(without_stops(problem, law, sim))
+            if controller != "lqr" and library is None:
+                library = build_library(body, pushes, settings)
+                save_library(folder, library)
+            summary, sim = closed_loop(BalanceProblem(body, push, settings), controller, library)
             _write_summary(path, summary, sim)
             rows.append(summary)
             computed.append(path.name)
@@ -178,9 +144,39 @@ def run_task(
             "computed": computed, "cached": cached, "seconds": time.perf_counter() - started}
 
 
+def closed_loop(problem: BalanceProblem, controller: str, library: Library | None) -> tuple[dict, Simulation]:
+    """Simulate one controller (CONTROLLERS) on ``problem``; its summary row and the simulation."""
+    details = {}
+    if controller == "lqr":
+        law = linear_controller(problem.lqr.gain)
+    else:
+        law, details = _library_controller(problem, controller, library)
+    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
+    if controller.startswith("library"):
+        details.update(library_trajectories=law.trajectories, distinct_knots_used=len(set(law.chosen)))
+    summary = summarise(problem, controller, sim, without_stops(problem, law, sim), **details)
+    return summary.as_dict(), sim
+
+
+def _library_controller(problem: BalanceProblem, controller: str, library: Library) -> tuple[Controller, dict]:
+    """The ddp, library or library_loo law of the push's library trajectory, and its plan's details."""
+    push, body = problem.push, problem.body
+    entry = library.entries[push]
+    solution = entry.solution
+    details = {"seed": entry.seed, "optimized_cost": float(solution.cost),
+               "open_loop_cost": problem.cost(solution.xs, solution.us), "open_loop_falls": falls(body, solution.xs),
+               "plan_violation": violation(problem, solution.xs, solution.us)}
+    if controller == "ddp":
+        return feedback_controller(solution.xs, solution.us, solution.K), details
+    if controller == "library":
+        return LibraryPolicy(body, [e.solution for e in library.entries.values()]), details
+    # leave-one-out: the push's own trajectory is not in the library
+    return LibraryPolicy(body, [e.solution for p, e in library.entries.items() if abs(p - push) > 1e-9]), details
+
+
 def _run_task_star(arguments):
-    task, options = arguments
-    return run_task(*task, **options)
+    task, out, settings = arguments
+    return run_task(*task, out, settings)
 
 
 # ---------------------------------------------------------------- outputs
@@ -220,7 +216,7 @@ def write_tables(out: Path, results: list[dict]) -> list[Path]:
 
 def tasks_for(quick: bool, bodies: tuple[str, ...] = ()) -> list[tuple[str, float, int]]:
     """Both directions of every body (default: all; two_link with --quick) and foot (full only with --quick)."""
-    bodies = bodies or (("two_link",) if quick else BODIES)
+    bodies = bodies or (("two_link",) if quick else BUILT_IN_BODIES)
     feet = FEET[:1] if quick else FEET
     order = [b for b in ("four_link", "two_link", "one_link") if b in bodies]  # slowest first
     return [(b, f, d) for b in order for f in feet for d in (-1, 1)]
@@ -254,34 +250,41 @@ def _stop(pool: ProcessPoolExecutor, cache: Path) -> None:
     remove_partial_files(cache)
 
 
-def _run_in_pool(tasks: list[tuple], options: dict, workers: int, bar) -> list[dict]:
+def _run_in_pool(tasks: list[tuple], out: Path, settings: BalanceSettings, workers: int, bar) -> list[dict]:
     """The tasks' results in the order they complete; on an interrupt the workers are stopped at once."""
     results = []
     with ProcessPoolExecutor(workers, initializer=_start_worker) as pool:
         try:
-            futures = [pool.submit(_run_task_star, (task, options)) for task in tasks]
+            futures = [pool.submit(_run_task_star, (task, out, settings)) for task in tasks]
             for future in as_completed(futures):
                 result = future.result()
                 results.append(result)
                 bar.set_postfix_str(f"{result['body']} foot {result['foot']:g} "
-                                    f"{'fwd' if result['direction'] > 0 else 'bwd'} {result['seconds']:.0f}s")
+                                    f"{direction_label(result['direction'])} {result['seconds']:.0f}s")
                 bar.update()
         except (KeyboardInterrupt, Terminated):
-            _stop(pool, options["out"] / "cache")
+            _stop(pool, out / "cache")
             raise
     return results
 
 
+def figure_step(out: Path, results: list[dict]) -> list[Path]:
+    """The paper's figures (``pinbal.viz.figures``): the one place pinbal imports pinbal.viz.
+
+    Imported here, not at the top: viz reads pinbal's results, pinbal does not depend on viz
+    (and ``--no-figures`` runs without matplotlib)."""
+    from pinbal.viz.figures import write_figures
+
+    return write_figures(out, results)
+
+
 def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_bar: bool = True,
               figures: bool = True, bodies: tuple[str, ...] = ()) -> dict:
-    from tqdm import tqdm
-
-    from pinbal.claims import write_claims
-
+    """The reproduction into ``out`` (module docstring): settings QUICK with ``quick``, else DEFAULT."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     remove_partial_files(out / "cache")  # left by a run killed without clean-up (SIGKILL)
-    options = dict(QUICK_OPTIONS if quick else FULL_OPTIONS)
+    settings = QUICK if quick else DEFAULT
     tasks = tasks_for(quick, bodies)
     jobs = jobs or os.cpu_count() or 1
     started = time.perf_counter()
@@ -289,17 +292,14 @@ def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_
     with tqdm(total=len(tasks), desc="reproduce", unit="task", disable=not progress_bar) as bar:
         if jobs == 1:
             for task in tasks:
-                results.append(run_task(*task, out=out, **options))
+                results.append(run_task(*task, out, settings))
                 bar.update()
         else:
-            results = _run_in_pool(tasks, {"out": out, **options}, min(jobs, len(tasks)), bar)
+            results = _run_in_pool(tasks, out, settings, min(jobs, len(tasks)), bar)
     results.sort(key=lambda r: (r["body"], -r["foot"], r["direction"]))
     tables = write_tables(out, results)
     claims = write_claims(out, results)
-    figure_paths = []
-    if figures:
-        from pinbal.viz.figures import write_figures
-        figure_paths = write_figures(out, results)
+    figure_paths = figure_step(out, results) if figures else []
     exchange_rows = [{"body": r["body"], "foot": r["foot"], **entry} for r in results for entry in r["log"]["improvements"]]
     write_json(out / "exchange.json", {"improvements": exchange_rows})
     timing = {"seconds": time.perf_counter() - started, "jobs": jobs, "quick": quick,

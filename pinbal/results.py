@@ -1,43 +1,100 @@
-"""What a result is: the summary of one simulated closed loop, built by one function with one
-fall rule, for ``pinbal solve``/``lqr`` (``pinbal.run``) and ``pinbal reproduce`` alike."""
+"""What a result is, and where it is kept.
+
+- ``Summary``: the summary of one simulated closed loop, built by ``summarise`` alone, for
+  ``pinbal solve``/``lqr`` (``pinbal.run``) and ``pinbal reproduce`` alike. Its fall rule is
+  ``pinbal.simulate.falls`` (a non-finite state falls).
+- Files: ``atomic_write`` (never a partial file) and ``write_json``; the cache layout of
+  ``pinbal reproduce``, OUT/cache/<body>_foot<f>/<forward|backward>/<push>_<controller>.*
+  (``task_dir``, ``push_name``).
+- ``direction_label``: a direction as the tables and progress lines write it.
+
+Light on purpose: nothing here imports Pinocchio (``pinbal.viz.server`` uses ``atomic_write``).
+"""
 from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import MISSING, dataclass, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from pinbal.problem import BalanceProblem
-from pinbal.simulate import Controller, Simulation, simulate
 from pinbal.strategy import strategy_of
 
+if TYPE_CHECKING:  # for the annotations only: pinbal.problem imports Pinocchio
+    from pinbal.problem import BalanceProblem
+    from pinbal.simulate import Simulation
+
 FIRST_MOTION = 0.01  # rad
+PARTIAL = ".partial-"  # atomic_write's temporary files are named .<name>.partial-<random><suffix>
 
 
-def summarise(problem: BalanceProblem, controller: str, sim: Simulation, extra: dict) -> dict:
-    """The summary of a closed loop. ``cost`` is the paper's criterion (plus the terminal value) of
-    the simulated trajectory; a closed loop that diverges to a non-finite state counts as falling
-    (``pinbal.simulate.falls`` alone would call NaN upright). ``stop_impulse`` (N m s) and
-    ``stops_reached`` say whether the body's stops caught the controller."""
+@dataclass(frozen=True)
+class Summary:
+    """One closed loop. ``cost`` is the paper's criterion (plus the terminal value) of the
+    simulated trajectory; ``stop_impulse`` (N m s) and ``stops_reached`` say whether the body's
+    stops caught the controller. The fields with a default are the controller's details (the
+    optimizer's, the library's); ``as_dict`` leaves out those not given."""
+
+    body: str
+    push: float
+    foot_scale: float
+    controller: str
+    cost: float
+    falls: bool
+    ankle_saturated: bool
+    strategy: str
+    stop_impulse: float
+    stops_reached: list[str]
+    joints: list[str]
+    q_min: list[float]
+    q_max: list[float]
+    tau_peak: list[float]
+    tau0: list[float]
+    first_motion: list[int]
+    horizon: float  # s
+    velocity_weight: float
+    seed: str | None = None  # the initial guess the optimum came from
+    solves: int | None = None
+    converged: bool | None = None
+    solver_reason: str | None = None
+    optimized_cost: float | None = None  # of the plan
+    open_loop_cost: float | None = None  # of the plan, by the criterion of this problem
+    open_loop_falls: bool | None = None
+    plan_violation: float | None = None  # rad, the plan's largest bound violation
+    iterations: int | None = None
+    seconds: float | None = None
+    library_trajectories: int | None = None
+    distinct_knots_used: int | None = None
+    falls_without_stops: bool | None = None  # only when a stop engaged: does the same law fall without stops?
+
+    def as_dict(self) -> dict:
+        """The summary as a JSON object (a table row), in field order, details given only."""
+        values = ((f.name, getattr(self, f.name)) for f in fields(self))
+        return {name: value for name, value in values if value is not None}
+
+
+SUMMARY_FIELDS = tuple(f.name for f in fields(Summary) if f.default is MISSING)  # every summary has them
+
+
+def summarise(problem: BalanceProblem, controller: str, sim: Simulation, free: Simulation | None = None,
+              **details) -> Summary:
+    """The summary of the closed loop ``sim`` of ``problem``; ``free``: the same controller
+    simulated without the joint stops (when a stop engaged), ``details``: Summary's detail fields."""
     body = problem.body
-    return {
-        "body": body.source, "push": float(problem.push), "foot_scale": body.foot_scale,
-        "controller": controller, "cost": problem.cost(sim.xs, sim.us),
-        "falls": bool(sim.falls or not np.all(np.isfinite(sim.xs))), "ankle_saturated": sim.ankle_saturated,
-        "strategy": strategy_of(body.joint_names, sim.q, problem.push),
-        "stop_impulse": sim.stop_impulse, "stops_reached": sim.stops_reached,
-        "joints": list(body.joint_names), "q_min": sim.q.min(axis=0).tolist(),
-        "q_max": sim.q.max(axis=0).tolist(), "tau_peak": np.abs(sim.us).max(axis=0).tolist(),
-        "tau0": sim.us[0].tolist(), "first_motion": first_motion(sim.q),
-        "horizon": problem.horizon * problem.dt,
-        "velocity_weight": problem.criterion.velocity_weight, **extra,
-    }
-
-
-def without_stops(problem: BalanceProblem, law: Controller, sim: Simulation) -> dict:
-    """For a closed loop that a stop caught: ``falls_without_stops``, whether the same controller
-    falls on the model without stops (then the stop saved it); nothing when no stop engaged."""
-    if not sim.stops_reached:
-        return {}
-    free = simulate(problem.dynamics, problem.x0, law, problem.horizon, stops=False)
-    return {"falls_without_stops": bool(free.falls or not np.all(np.isfinite(free.xs)))}
+    if free is not None:
+        details["falls_without_stops"] = bool(free.falls)
+    return Summary(
+        body=body.source, push=float(problem.push), foot_scale=body.foot_scale, controller=controller,
+        cost=problem.cost(sim.xs, sim.us), falls=bool(sim.falls), ankle_saturated=sim.ankle_saturated,
+        strategy=strategy_of(body.joint_names, sim.q, problem.push),
+        stop_impulse=sim.stop_impulse, stops_reached=sim.stops_reached, joints=list(body.joint_names),
+        q_min=sim.q.min(axis=0).tolist(), q_max=sim.q.max(axis=0).tolist(),
+        tau_peak=np.abs(sim.us).max(axis=0).tolist(), tau0=sim.us[0].tolist(), first_motion=first_motion(sim.q),
+        horizon=problem.horizon * problem.dt, velocity_weight=problem.criterion.velocity_weight, **details,
+    )
 
 
 def first_motion(q: np.ndarray) -> list[int]:
@@ -47,3 +104,55 @@ def first_motion(q: np.ndarray) -> list[int]:
         beyond = np.flatnonzero(np.abs(column) > FIRST_MOTION)
         signs.append(int(np.sign(column[beyond[0]])) if len(beyond) else 0)
     return signs
+
+
+def direction_label(direction: float) -> str:
+    """'fwd' for a forward (positive) push or direction, 'bwd' for a backward one."""
+    return "fwd" if direction > 0 else "bwd"
+
+
+# ---------------------------------------------------------------- files
+def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """Write through a temporary file in the same folder, then rename: never a partial file.
+
+    A process killed mid-write (SIGKILL, or a pool worker stopped by SIGTERM) leaves its temporary
+    file behind; readers open results by name, never these, and ``remove_partial_files`` deletes them.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{PARTIAL}", suffix=path.suffix)
+    os.close(handle)
+    try:
+        write(Path(temporary))
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's 0600 would ignore the user's umask
+        os.replace(temporary, path)
+    finally:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def remove_partial_files(folder: Path) -> None:
+    """Delete the temporary files that writers killed inside ``atomic_write`` left under folder."""
+    for path in Path(folder).rglob(f".*{PARTIAL}*"):
+        path.unlink(missing_ok=True)
+
+
+def write_json(path: Path, data: dict) -> None:
+    """``data`` as indented JSON, written atomically."""
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2) + "\n"))
+
+
+def task_dir(out: Path, body: str, foot: float, direction: int) -> Path:
+    """The cache folder of one ``pinbal reproduce`` task (body, foot scale, direction)."""
+    return Path(out) / "cache" / f"{body}_foot{foot:g}" / ("forward" if direction > 0 else "backward")
+
+
+def push_name(push: float) -> str:
+    """A push as the cache's file names write it: sign, three decimals (+17.500)."""
+    return f"{push:+07.3f}"

@@ -5,9 +5,6 @@ closed-loop trajectory, the one whose falls/saturation/strategy are reported.
 """
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,11 +13,13 @@ from typing import Callable
 import numpy as np
 
 from pinbal.body import Body
+from pinbal.errors import InputError
 from pinbal.optimize import solve_push
 from pinbal.perturbation import check_push
 from pinbal.problem import BalanceProblem
-from pinbal.results import summarise, without_stops
-from pinbal.simulate import Simulation, feedback_controller, linear_controller, simulate
+from pinbal.results import Summary, atomic_write, summarise, write_json
+from pinbal.settings import DEFAULT, BalanceSettings
+from pinbal.simulate import Controller, Simulation, feedback_controller, linear_controller, simulate
 from pinbal.solvers.augmented_lagrangian import violation
 
 CONTROLLERS = ("ddp", "lqr")
@@ -32,71 +31,43 @@ class Run:
     controller: str
     simulation: Simulation
     gains: np.ndarray  # (N, n, 2n) feedback gains used
-    summary: dict
+    summary: Summary
 
 
 def run_push(
-    body: Body, push: float, controller: str = "ddp",
-    progress: Callable[[str], None] | None = None, **problem_options,
+    body: Body, push: float, controller: str = "ddp", settings: BalanceSettings = DEFAULT,
+    progress: Callable[[str], None] | None = None,
 ) -> Run:
     """Solve (ddp) or not (lqr), then simulate the controller on the nonlinear model."""
     started = time.perf_counter()
     check_push(push)
     if controller == "ddp":
-        optimum = solve_push(body, push, progress=progress, **problem_options)
+        optimum = solve_push(body, push, settings, progress)
         problem, solution = optimum.problem, optimum.solution
-        gains, iterations = solution.K, solution.iterations
+        gains = solution.K
         law = feedback_controller(solution.xs, solution.us, solution.K)
-        extra = {"seed": optimum.seed, "solves": optimum.solves, "converged": solution.converged,
-                 "solver_reason": solution.reason, "optimized_cost": solution.cost,
-                 "plan_violation": violation(problem, solution.xs, solution.us)}
+        details = {"seed": optimum.seed, "solves": optimum.solves, "converged": solution.converged,
+                   "solver_reason": solution.reason, "optimized_cost": solution.cost,
+                   "plan_violation": violation(problem, solution.xs, solution.us),
+                   "iterations": int(solution.iterations)}
     elif controller == "lqr":
-        problem = BalanceProblem(body, push, **problem_options)
+        problem = BalanceProblem(body, push, settings)
         gains = np.broadcast_to(-problem.lqr.gain, (problem.horizon, body.nq, 2 * body.nq))
-        iterations, law, extra = 0, linear_controller(problem.lqr.gain), {}
+        law, details = linear_controller(problem.lqr.gain), {"iterations": 0}
     else:
-        raise ValueError(f"controller must be one of {CONTROLLERS}")
+        raise InputError(f"controller must be one of {CONTROLLERS}")
     sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
-    extra.update(iterations=int(iterations), seconds=time.perf_counter() - started)
-    summary = summarise(problem, controller, sim, extra)
-    summary.update(without_stops(problem, law, sim))
+    seconds = time.perf_counter() - started
+    summary = summarise(problem, controller, sim, without_stops(problem, law, sim), **details, seconds=seconds)
     return Run(problem, controller, sim, np.asarray(gains), summary)
 
 
-PARTIAL = ".partial-"  # atomic_write's temporary files are named .<name>.partial-<random><suffix>
-
-
-def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Write through a temporary file in the same folder, then rename: never a partial file.
-
-    A process killed mid-write (SIGKILL, or a pool worker stopped by SIGTERM) leaves its temporary
-    file behind; readers open results by name, never these, and ``remove_partial_files`` deletes them."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{PARTIAL}", suffix=path.suffix)
-    os.close(handle)
-    try:
-        write(Path(temporary))
-        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's 0600 would ignore the user's umask
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def remove_partial_files(folder: Path) -> None:
-    """Delete the temporary files that writers killed inside ``atomic_write`` left under folder."""
-    for path in Path(folder).rglob(f".*{PARTIAL}*"):
-        path.unlink(missing_ok=True)
-
-
-def write_json(path: Path, data: dict) -> None:
-    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2) + "\n"))
+def without_stops(problem: BalanceProblem, law: Controller, sim: Simulation) -> Simulation | None:
+    """For a closed loop that a stop caught, the same controller on the model without stops
+    (does the stop save it?); None when no stop engaged."""
+    if not sim.stops_reached:
+        return None
+    return simulate(problem.dynamics, problem.x0, law, problem.horizon, stops=False)
 
 
 def save_run(run: Run, folder: Path) -> None:
@@ -107,9 +78,9 @@ def save_run(run: Run, folder: Path) -> None:
         with open(tmp, "wb") as stream:
             np.savez(
                 stream, t=sim.t, q=sim.q, v=sim.v, tau=sim.us, K=run.gains,
-                body=np.array(summary["body"]), push=np.array(summary["push"]),
-                foot_scale=np.array(summary["foot_scale"]),
+                body=np.array(summary.body), push=np.array(summary.push),
+                foot_scale=np.array(summary.foot_scale),
             )
 
     atomic_write(folder / "trajectory.npz", write_npz)
-    write_json(folder / "summary.json", summary)
+    write_json(folder / "summary.json", summary.as_dict())

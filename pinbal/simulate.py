@@ -11,7 +11,8 @@ at rest on the ankle limit (it lies where it fell; the model has no ground to st
 
 "Falls" (one rule, used everywhere, on simulations and on optimized trajectories alike): the ankle
 leaves its limits at some step, or at the end of the horizon some joint is more than
-FALL_TOLERANCE from upright. A balanced body is back near upright.
+FALL_TOLERANCE from upright, or the trajectory diverged to a non-finite state. A balanced body is
+back near upright.
 "Saturated": the ankle torque reaches its limit (to 0.1 %) at some step.
 """
 from __future__ import annotations
@@ -67,7 +68,9 @@ def tipped(body: Body, xs: np.ndarray) -> bool:
 
 
 def falls(body: Body, xs: np.ndarray) -> bool:
-    """The fall rule on a state trajectory."""
+    """The fall rule on a state trajectory (module docstring)."""
+    if not np.all(np.isfinite(xs)):
+        return True
     return tipped(body, xs) or bool(np.max(np.abs(xs[-1, : body.nq])) > FALL_TOLERANCE)
 
 

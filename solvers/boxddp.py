@@ -51,6 +51,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
+from pinbal.solvers.errors import SolverError
 from pinbal.solvers.qp import cholesky, cholesky_solve, kkt_point, solve_box_qp_proxsuite
 
 ACCEPT_RATIO = 0.1
@@ -357,7 +358,7 @@ def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, 
             mu *= MU_FACTOR
             if mu > MU_MAX:
                 return None, mu, "regularisation overflow (Quu never positive definite)"
-        except ArithmeticError as error:  # solve_box_qp: proxsuite did not reach its precision
+        except SolverError as error:  # solve_box_qp: proxsuite did not reach its precision
             return None, mu, str(error)
 
 

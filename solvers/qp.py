@@ -23,6 +23,8 @@ import numpy as np
 import proxsuite
 from numba import njit
 
+from pinbal.solvers.errors import BoxQPNotSolved, NonFiniteInput
+
 PRECISION = 1e-10
 ACTIVE_MULTIPLIER = 1e-9  # |z| above this marks an active bound
 
@@ -135,7 +137,12 @@ def _on_active_set(hessian, gradient, side, lower, upper) -> BoxQPSolution | Non
 
 
 def solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start=None) -> BoxQPSolution:
-    """The box QP by proxsuite (warm started from ``warm_start``), its active set polished."""
+    """The box QP by proxsuite (warm started from ``warm_start``), its active set polished.
+
+    Raises NonFiniteInput for a Hessian or gradient with NaN or infinity, BoxQPNotSolved when
+    proxsuite does not reach its precision."""
+    if not (np.all(np.isfinite(hessian)) and np.all(np.isfinite(gradient))):
+        raise NonFiniteInput("box QP: the Hessian or the gradient holds NaN or infinity")
     n = len(gradient)
     qp = proxsuite.proxqp.dense.QP(n, 0, 0, True)
     qp.settings.eps_abs = PRECISION * max(1.0, float(np.abs(gradient).max()))  # relative to the problem's scale
@@ -149,7 +156,7 @@ def solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start=None) -> 
     else:
         qp.solve()
     if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
-        raise ArithmeticError(f"box QP not solved: {qp.results.info.status}")
+        raise BoxQPNotSolved(f"box QP not solved: {qp.results.info.status}")
     k, z = np.clip(qp.results.x, lower, upper), np.array(qp.results.z)
     scale = 1.0 + np.abs(lower) + np.abs(upper)
     at_upper = (z > ACTIVE_MULTIPLIER) | (k >= upper - 1e-8 * scale)

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from chain_urdf import chain_urdf
+from pinbal.testing.chain_urdf import chain_urdf
 
 FIELDS = {"body", "push", "foot_scale", "controller", "cost", "falls", "ankle_saturated", "strategy",
           "joints", "q_min", "q_max", "tau_peak", "tau0", "iterations", "seconds"}

@@ -1,4 +1,4 @@
-"""Crocoddyl as an oracle: the same balance problem built in Crocoddyl (tests/crocoddyl_reference.py)
+"""Crocoddyl as an oracle: the same balance problem built in Crocoddyl (pinbal/testing/crocoddyl_reference.py)
 has the same dynamics and cost as pinbal's, and its SolverBoxFDDP reaches the cost pinbal's box-DDP
 reaches."""
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 
 crocoddyl = pytest.importorskip("crocoddyl")
 
-import crocoddyl_reference  # noqa: E402  (tests/ is on sys.path via conftest.py)
+from pinbal.testing import crocoddyl_reference
 from pinbal.body import load_body  # noqa: E402
 from pinbal.optimize import lqr_guess  # noqa: E402
 from pinbal.problem import BalanceProblem  # noqa: E402

@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from chain_urdf import random_chain
+from pinbal.testing.chain_urdf import random_chain
 from pinbal.body import load_body
 from pinbal.problem import BalanceProblem
+from pinbal.settings import BalanceSettings
 
 STEP = 1e-6
 TOLERANCE = 1e-5  # about the error of central differences at this step, relative
@@ -42,7 +43,7 @@ def assert_dynamics_derivatives(problem, rng, knots=5):
 
 @pytest.mark.parametrize("name", ["one_link", "two_link", "four_link"])
 def test_dynamics_jacobians_match_finite_differences(name):
-    problem = BalanceProblem(load_body(name), 10.0, horizon=0.5)
+    problem = BalanceProblem(load_body(name), 10.0, BalanceSettings(horizon=0.5))
     assert_dynamics_derivatives(problem, np.random.default_rng(1))
 
 
@@ -50,13 +51,13 @@ def test_dynamics_jacobians_match_finite_differences(name):
 def test_random_chain_jacobians_match_finite_differences(tmp_path, n_links):
     rng = np.random.default_rng(n_links)
     body = load_body(random_chain(tmp_path / "chain.urdf", rng, n_links))
-    assert_dynamics_derivatives(BalanceProblem(body, 5.0, horizon=0.5), rng)
+    assert_dynamics_derivatives(BalanceProblem(body, 5.0, BalanceSettings(horizon=0.5)), rng)
 
 
 @pytest.mark.parametrize("name", ["two_link", "four_link"])
 def test_criterion_derivatives_match_finite_differences(name):
     body = load_body(name)
-    problem = BalanceProblem(body, 10.0, horizon=0.5, velocity_weight=0.7)
+    problem = BalanceProblem(body, 10.0, BalanceSettings(horizon=0.5, velocity_weight=0.7))
     criterion, rng = problem.criterion, np.random.default_rng(2)
     n = body.nq
     for _ in range(5):
@@ -73,7 +74,7 @@ def test_criterion_derivatives_match_finite_differences(name):
 
 
 def test_terminal_value_gradient_matches_finite_differences():
-    problem = BalanceProblem(load_body("two_link"), 10.0, horizon=0.5)
+    problem = BalanceProblem(load_body("two_link"), 10.0, BalanceSettings(horizon=0.5))
     rng = np.random.default_rng(3)
     xs = rng.normal(0.0, 0.1, (problem.horizon + 1, 4))
     us = rng.normal(0.0, 10.0, (problem.horizon, 2))

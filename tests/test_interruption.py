@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from pinbal.library import grid_pushes
-from pinbal.reproduce import CONTROLLERS, FEET, FULL_OPTIONS
-from pinbal.run import PARTIAL
+from pinbal.reproduce import CONTROLLERS, FEET
+from pinbal.results import PARTIAL
 
-PUSHES = len(grid_pushes(1, FULL_OPTIONS["step"], 25.0))
+PUSHES = len(grid_pushes(1))  # the default settings' grid
 SUMMARIES = len(FEET) * 2 * PUSHES * len(CONTROLLERS)  # one_link: feet x directions x pushes x controllers
 TABLES = ("one_link_foot1.json", "one_link_foot0.5.json")
 SAME_TEXT = ("one_link_foot1.csv", "one_link_foot0.5.csv", "claims.json", "exchange.json")

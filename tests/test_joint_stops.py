@@ -8,6 +8,7 @@ import pytest
 from pinbal.body import load_body
 from pinbal.optimize import solve_push
 from pinbal.problem import BalanceProblem
+from pinbal.settings import BalanceSettings
 from pinbal.simulate import feedback_controller, linear_controller, simulate
 
 KNEE = 1
@@ -15,7 +16,7 @@ KNEE = 1
 
 @pytest.fixture(scope="module")
 def four_link():
-    return BalanceProblem(load_body("four_link"), -5.0, horizon=0.5)
+    return BalanceProblem(load_body("four_link"), -5.0, BalanceSettings(horizon=0.5))
 
 
 def test_a_stopped_knee_moves_the_chain_like_a_welded_knee(four_link):
@@ -66,7 +67,7 @@ def test_a_stop_only_pushes(four_link):
 
 @pytest.mark.parametrize("name", ["two_link", "four_link"])
 def test_no_step_takes_a_joint_above_the_ankle_past_its_limits(name):
-    problem = BalanceProblem(load_body(name), 5.0, horizon=0.5)
+    problem = BalanceProblem(load_body(name), 5.0, BalanceSettings(horizon=0.5))
     body, rng = problem.body, np.random.default_rng(5)
     n, engaged = body.nq, 0
     lower, upper = body.q_lower[1:], body.q_upper[1:]

@@ -1,4 +1,4 @@
-"""pinbal's constrained optimum against the direct-transcription oracle (tests/transcription.py:
+"""pinbal's constrained optimum against the direct-transcription oracle (pinbal/testing/transcription.py:
 CasADi + IPOPT, hand-written chain dynamics, hard state and torque bounds, the same criterion,
 step and terminal value). Where the oracle balances, pinbal balances at a cost within 0.5 %;
 where the oracle finds no plan from several starts, pinbal's plan falls too. Every plan keeps
@@ -8,13 +8,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from chain_urdf import chain_urdf
+from pinbal.testing.chain_urdf import chain_urdf
 from pinbal.body import load_body
 from pinbal.library import grid_pushes
 from pinbal.optimize import ladder_solutions, rank
 from pinbal.simulate import feedback_controller, simulate
 from pinbal.strategy import strategy_of
-from transcription import oracle_cost
+from pinbal.testing.transcription import oracle_cost
 
 COST_TOLERANCE = 0.005  # relative, the issue's 0.5 %
 BOUND_TOLERANCE = 1e-6  # rad

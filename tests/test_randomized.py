@@ -24,10 +24,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from chain_urdf import chain_urdf
+from pinbal.testing.chain_urdf import chain_urdf
 from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
+from pinbal.settings import BalanceSettings
 from pinbal.solvers.boxddp import Derivatives, Guess, solve
 from pinbal.solvers.qp import solve_box_qp
 from test_boxddp import LinearQuadratic, riccati
@@ -71,7 +72,7 @@ def test_random_chain_derivatives_match_finite_differences(urdf, push, seed):
         path = Path(folder) / "chain.urdf"
         path.write_text(urdf)
         body = load_body(path)
-    problem = BalanceProblem(body, push, horizon=0.2)
+    problem = BalanceProblem(body, push, BalanceSettings(horizon=0.2))
     assert np.all(np.isfinite(problem.x0))
     assert_dynamics_derivatives(problem, np.random.default_rng(seed), knots=2)
 
@@ -125,7 +126,7 @@ BODIES = {name: load_body(name) for name in ("one_link", "two_link", "four_link"
 @bounded(30)
 @given(name=st.sampled_from(sorted(BODIES)), push=st.floats(-25.0, 25.0), cold=st.booleans())
 def test_cost_never_increases_across_accepted_iterations(name, push, cold):
-    problem = BalanceProblem(BODIES[name], push, horizon=1.0)
+    problem = BalanceProblem(BODIES[name], push, BalanceSettings(horizon=1.0))
     accepted = []
     guess = None if cold else lqr_guess(problem)
     solution = solve(problem, guess, max_iterations=25, callback=lambda i, cost: accepted.append((i, cost)))

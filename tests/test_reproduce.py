@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 
 import pytest
 
@@ -11,7 +12,9 @@ from pinbal.claims import evaluate, write_claims
 from pinbal.library import Entry, Library, exchange
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
-from pinbal.reproduce import CONTROLLERS, QUICK_OPTIONS, run_task, task_dir
+from pinbal.reproduce import CONTROLLERS, run_task
+from pinbal.results import task_dir
+from pinbal.settings import DEFAULT, QUICK
 from pinbal.simulate import falls
 from pinbal.solvers.boxddp import solve
 
@@ -20,7 +23,7 @@ from pinbal.solvers.boxddp import solve
 def quick_forward(tmp_path_factory):
     """The forward task of ``pinbal reproduce --quick`` (two-link, full foot)."""
     out = tmp_path_factory.mktemp("quick")
-    return out, run_task("two_link", 1.0, 1, out, **QUICK_OPTIONS)
+    return out, run_task("two_link", 1.0, 1, out, QUICK)
 
 
 def test_two_link_forward_transition(quick_forward):
@@ -91,7 +94,7 @@ def test_exchange_log_records_a_fall_turned_into_a_balance():
         entries[push] = Entry(push, problem, solve(problem, lqr_guess(problem), max_iterations=iterations), "cold", True)
     assert falls(body, entries[17.5].solution.xs)  # a cold start falls at 17.5 N s
     cold_cost = entries[17.5].solution.cost
-    library = exchange(Library(body, 1, entries), max_sweeps=2)
+    library = exchange(Library(body, 1, entries, settings=replace(DEFAULT, max_sweeps=2)))
     improved = [e for e in library.log if e["push"] == 17.5]
     assert improved and improved[0]["neighbour"] == 15.0
     assert improved[0]["old_falls"] and not improved[0]["new_falls"]
@@ -108,7 +111,7 @@ def test_claims_evaluate_without_data_lists_every_claim():
 @pytest.mark.slow
 def test_thresholds_and_strategies_do_not_depend_on_the_horizon(quick_forward, tmp_path):
     _, four = quick_forward
-    six = run_task("two_link", 1.0, 1, tmp_path, horizon=6.0, **QUICK_OPTIONS)
+    six = run_task("two_link", 1.0, 1, tmp_path, replace(QUICK, horizon=6.0))
     label = lambda result: {(r["push"], r["controller"]): (r["falls"], r["strategy"])  # noqa: E731
                             for r in result["rows"] if r["controller"] in ("ddp", "lqr")}
     assert label(four) == label(six)

@@ -1,4 +1,4 @@
-"""The direct-transcription oracle (tests/transcription.py): its dynamics against Pinocchio's ABA,
+"""The direct-transcription oracle (pinbal/testing/transcription.py): its dynamics against Pinocchio's ABA,
 its solutions' feasibility, and its optimum against the LQR value and against pinbal's solver."""
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from chain_urdf import chain_urdf, random_chain
+from pinbal.testing.chain_urdf import chain_urdf, random_chain
 from pinbal.body import load_body
 from pinbal.optimize import solve_push
 from pinbal.problem import BalanceProblem
-from transcription import (
+from pinbal.testing.transcription import (
     ALL_STARTS, aba_error, criterion, forward_dynamics, oracle_cost, solve_transcription,
 )
 

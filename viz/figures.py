@@ -19,8 +19,8 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from pinbal.body import load_body  # noqa: E402
-from pinbal.reproduce import _push_name, task_dir  # noqa: E402
-from pinbal.run import atomic_write  # noqa: E402
+from pinbal.results import atomic_write, task_dir  # noqa: E402
+from pinbal.results import push_name as _push_name  # noqa: E402
 from pinbal.viz.strobe import write_strobe_html  # noqa: E402
 
 STROBE_SECONDS = 0.25

@@ -30,6 +30,7 @@ from meshcat.servers.zmqserver import (
 )
 
 from pinbal.errors import InputError
+from pinbal.results import atomic_write
 
 HOST = "127.0.0.1"
 
@@ -84,8 +85,6 @@ def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
 
 def write_static_html(viewer: meshcat.Visualizer, path: str | Path) -> Path:
     """Write the viewer's scene (and its animation), atomically, as a self-contained page that opens offline."""
-    from pinbal.run import atomic_write  # not at the top: ``python -m pinbal.viz.server`` starts without pinocchio
-
     path = Path(path)
     try:
         atomic_write(path, lambda tmp: tmp.write_text(viewer.static_html(), encoding="utf-8"))

@@ -23,8 +23,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import crocoddyl
 import numpy as np
+
+from pinbal.testing import require
+
+crocoddyl = require("crocoddyl")
 
 from pinbal.problem import BalanceProblem
 

@@ -18,12 +18,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 import pinocchio as pin
 
 from pinbal.problem import BalanceProblem
 from pinbal.simulate import falls
+from pinbal.testing import require
+
+ca = require("casadi")
 
 STARTS = ("lqr", "zeros")  # oracle_cost's default
 ALL_STARTS = STARTS + ("rollout",)
