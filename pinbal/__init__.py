@@ -1,1 +1,52 @@
-"""pinbal: optimal-control balance of jointed bodies (Atkeson & Stephens 2007)."""
+"""pinbal: optimal-control balance of jointed bodies (Atkeson & Stephens 2007).
+
+The public API, imported on first use (``import pinbal`` stays fast)::
+
+    import pinbal
+
+    body = pinbal.load_body("two_link")                  # or a path to your own URDF
+    run = pinbal.run_push(body, 17.5, "ddp")             # optimize, simulate, summarise
+    print(run.summary.strategy, run.summary.falls)       # hip False
+
+- ``load_body``: a built-in body or a URDF path (``pinbal.body``);
+- ``BalanceSettings``: step, horizon, weights, grid, budgets (``pinbal.settings``);
+- ``BalanceProblem``: the optimal control problem of one push (``pinbal.problem``);
+- ``solve_push``: its cheapest balance by continuation (``pinbal.optimize``);
+- ``run_push``: solve (or not, ``"lqr"``), simulate the closed loop, summarise (``pinbal.run``);
+- ``lqr`` and ``simulate``: the modules of the LQR baseline (``lqr.upright_lqr``) and of the
+  closed-loop simulation (``simulate.simulate``, ``simulate.falls``);
+- ``__version__``: the installed distribution's version.
+"""
+from __future__ import annotations
+
+import importlib
+
+_API = {  # name: the module that defines it
+    "load_body": "pinbal.body",
+    "BalanceSettings": "pinbal.settings",
+    "BalanceProblem": "pinbal.problem",
+    "solve_push": "pinbal.optimize",
+    "run_push": "pinbal.run",
+}
+_MODULES = ("lqr", "simulate")
+__all__ = [*_API, *_MODULES, "__version__"]
+
+
+def __getattr__(name: str):
+    """The API's names, each imported when first asked for."""
+    if name in _API:
+        value = getattr(importlib.import_module(_API[name]), name)
+    elif name in _MODULES:
+        value = importlib.import_module(f"pinbal.{name}")
+    elif name == "__version__":
+        from importlib.metadata import version
+
+        value = version("pinbal")
+    else:
+        raise AttributeError(f"module 'pinbal' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -40,6 +40,7 @@ class Dynamics:
         self._q, self._v = slice(0, self.n), slice(self.n, 2 * self.n)  # x = (q, v)
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """a = ABA(q, v, tau), the joint accelerations (n,)."""
         return np.asarray(pin.aba(self.body.model, self._data, q, v, tau)).reshape(self.n)
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:

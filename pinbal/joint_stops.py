@@ -25,6 +25,7 @@ from __future__ import annotations
 from itertools import combinations
 
 import numpy as np
+
 from pinbal.body import Body
 from pinbal.solvers.errors import ComplementarityInfeasible
 

@@ -53,6 +53,8 @@ VELOCITY_SCALE = 1.0  # rad/s
 
 @dataclass
 class Entry:
+    """One library trajectory: the solution from the upright body pushed by ``push`` (or a random start)."""
+
     push: float
     problem: BalanceProblem
     solution: Solution
@@ -62,6 +64,8 @@ class Entry:
 
 @dataclass
 class Library:
+    """The trajectories of one body, foot and direction (``entries`` by push) and the exchange's log."""
+
     body: Body
     direction: int
     entries: dict[float, Entry]
@@ -70,6 +74,7 @@ class Library:
     settings: BalanceSettings = DEFAULT  # those of its problems
 
     def grid(self) -> list[float]:
+        """The grid pushes, by size (not the random starts nor the halving rungs)."""
         return sorted((p for p, e in self.entries.items() if e.on_grid), key=abs)
 
 
@@ -197,9 +202,11 @@ class LibraryPolicy:
         self.chosen: list[int] = []
 
     def nearest(self, x: np.ndarray) -> int:
+        """The knot i nearest to x in the scaled metric |W (x - x_i)|."""
         return int(np.argmin(np.sum((self.scaled - x * self.weights) ** 2, axis=1)))
 
     def __call__(self, _i: int, x: np.ndarray) -> np.ndarray:
+        """u(x) = clip(u_i + K_i (x - x_i)) of the nearest knot i (the step index plays no role)."""
         j = self.nearest(x)
         self.chosen.append(j)
         return np.clip(self.us[j] + self.K[j] @ (x - self.xs[j]), -self.limit, self.limit)

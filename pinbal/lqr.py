@@ -21,6 +21,8 @@ from pinbal.dynamics import Dynamics
 
 @dataclass(frozen=True)
 class LQR:
+    """The linearisation x+ = A x + B u, the value x'Px and the gain G of u = -G x."""
+
     A: np.ndarray
     B: np.ndarray
     P: np.ndarray  # value x'Px

@@ -48,6 +48,8 @@ STIFF_PENALTY = 1e3  # the stiff start of the LQR plan's second screen
 
 @dataclass(frozen=True)
 class Optimum:
+    """The best solution of the last rung of ``solve_push``'s ladder, with the rung's problem."""
+
     problem: BalanceProblem
     solution: Solution
     seed: str  # which initial guess won at the last rung
@@ -55,6 +57,7 @@ class Optimum:
 
 
 def lqr_guess(problem: BalanceProblem) -> Guess:
+    """The LQR closed loop u = -G x as a guess (its rollout on the nonlinear model)."""
     n_steps, n = problem.horizon, problem.body.nq
     gains = np.broadcast_to(-problem.lqr.gain, (n_steps, n, 2 * n))
     return Guess(us=np.zeros((n_steps, n)), xs=np.zeros((n_steps + 1, 2 * n)), K=gains)
@@ -94,6 +97,7 @@ def states_guess(solution: Solution) -> Guess:
 
 
 def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
+    """A pulse guess for every joint and sign, named "pulse <joint><sign>"."""
     guesses = {}
     for joint, name in enumerate(problem.body.joint_names):
         for sign, label in ((1.0, "+"), (-1.0, "-")):
@@ -207,8 +211,6 @@ def solve_push(
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
     (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``)."""
-    total = 0
-    rungs = ladder(push, settings.grid_step)
-    for _rung, problem, solution, seed, solves in ladder_solutions(body, rungs, settings, progress):
-        total += solves
-    return Optimum(problem=problem, solution=solution, seed=seed, solves=total)
+    accepted = list(ladder_solutions(body, ladder(push, settings.grid_step), settings, progress))
+    _rung, problem, solution, seed, _solves = accepted[-1]
+    return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))

@@ -17,6 +17,7 @@ MAX_PUSH = 200.0  # N s; ten times the largest push of the paper
 
 
 def check_push(push: float) -> None:
+    """Raise InputError unless ``push`` is finite and within +-MAX_PUSH N s."""
     if not np.isfinite(push) or abs(push) > MAX_PUSH:
         raise InputError(f"push {push} N s is not a finite number within +-{MAX_PUSH:g} N s")
 

@@ -48,9 +48,11 @@ class BalanceProblem:
         self.q_upper = body.q_upper - settings.limit_margin
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """x+ = f(x, u), the plan's model (``pinbal.dynamics``)."""
         return self.dynamics.step(x, u)
 
     def terminal_cost(self, x: np.ndarray) -> float:
+        """The LQR value x'Px."""
         return float(x @ self.lqr.P @ x)
 
     def cost(self, xs: np.ndarray, us: np.ndarray) -> float:
@@ -58,6 +60,7 @@ class BalanceProblem:
         return float(np.sum(self.criterion.running_cost(xs[:-1], us))) + self.terminal_cost(xs[-1])
 
     def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
+        """The dynamics' Jacobians and the cost's derivatives at every knot, the terminal value's last."""
         fx, fu = self.dynamics.jacobians(xs[:-1], us)
         lx, lu, lxx, luu = self.criterion.derivatives(xs[:-1], us)
         P = self.lqr.P

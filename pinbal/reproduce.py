@@ -31,7 +31,6 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
-
 from tqdm import tqdm
 
 from pinbal.body import BUILT_IN_BODIES, Body, load_body
@@ -40,7 +39,14 @@ from pinbal.errors import Terminated
 from pinbal.library import Entry, Library, LibraryPolicy, build_library, grid_pushes
 from pinbal.problem import BalanceProblem
 from pinbal.results import (
-    SUMMARY_FIELDS, atomic_write, direction_label, push_name, remove_partial_files, summarise, task_dir, write_json,
+    SUMMARY_FIELDS,
+    atomic_write,
+    direction_label,
+    push_name,
+    remove_partial_files,
+    summarise,
+    task_dir,
+    write_json,
 )
 from pinbal.run import without_stops
 from pinbal.settings import DEFAULT, QUICK, BalanceSettings
@@ -75,6 +81,7 @@ def _write_summary(path: Path, summary: dict, sim) -> None:
 
 
 def save_library(folder: Path, library: Library) -> None:
+    """folder/library.npz (the trajectories by push) and folder/exchange_log.json, atomically."""
     pushes = sorted(library.entries, key=abs)
     entries = [library.entries[p] for p in pushes]
 
@@ -91,6 +98,7 @@ def save_library(folder: Path, library: Library) -> None:
 
 
 def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT) -> Library | None:
+    """The library ``save_library`` wrote, or None when it is missing, corrupt or has a diverged trajectory."""
     try:
         log = json.loads((folder / "exchange_log.json").read_text())
         with np.load(folder / "library.npz") as data:
@@ -186,6 +194,7 @@ CSV_FIELDS = ("body", "foot_scale", "push", "controller", "falls", "ankle_satura
 
 
 def rows_to_csv(rows: list[dict]) -> str:
+    """The rows as CSV: CSV_FIELDS, then q_min, q_max and tau_peak per joint."""
     joints = rows[0]["joints"]
     header = list(CSV_FIELDS) + [f"{k}_{j}" for k in ("q_min", "q_max", "tau_peak") for j in joints]
     stream = io.StringIO()

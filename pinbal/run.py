@@ -27,6 +27,8 @@ CONTROLLERS = ("ddp", "lqr")
 
 @dataclass(frozen=True)
 class Run:
+    """One push's closed loop: its problem, controller, simulation, gains and summary."""
+
     problem: BalanceProblem
     controller: str
     simulation: Simulation

@@ -7,8 +7,8 @@ and the iteration and sweep counts of the searches (``pinbal.optimize``, ``pinba
 ``DEFAULT`` is the paper's reproduction, ``QUICK`` the one of ``pinbal reproduce --quick``.
 
 The velocity weight wv is the body's own unless given: ``BODY_SETTINGS``, the table of the
-built-in bodies (``BUILT_IN_BODIES``), declares it per body (the paper penalises joint velocities on the four-link body only); a body loaded
-from a URDF path has wv = 0.
+built-in bodies (``BUILT_IN_BODIES``), declares it per body (the paper penalises joint velocities
+on the four-link body only); a body loaded from a URDF path has wv = 0.
 """
 from __future__ import annotations
 

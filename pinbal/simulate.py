@@ -33,6 +33,8 @@ Controller = Callable[[int, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class Simulation:
+    """A closed loop on the nonlinear model, with what the fall, saturation and stop rules say of it."""
+
     t: np.ndarray  # (N+1,)
     xs: np.ndarray  # (N+1, 2n)
     us: np.ndarray  # (N, n), the torques applied (clipped)
@@ -53,10 +55,12 @@ class Simulation:
 
     @property
     def q(self) -> np.ndarray:
+        """The joint angles (N+1, n)."""
         return self.xs[:, : self.us.shape[1]]
 
     @property
     def v(self) -> np.ndarray:
+        """The joint velocities (N+1, n)."""
         return self.xs[:, self.us.shape[1] :]
 
 
@@ -75,6 +79,7 @@ def falls(body: Body, xs: np.ndarray) -> bool:
 
 
 def ankle_saturated(body: Body, us: np.ndarray) -> bool:
+    """The saturation rule (module docstring) on the applied torques."""
     return bool(np.max(np.abs(us[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
 
 

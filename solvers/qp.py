@@ -31,6 +31,8 @@ ACTIVE_MULTIPLIER = 1e-9  # |z| above this marks an active bound
 
 @dataclass(frozen=True)
 class BoxQPSolution:
+    """The minimiser k, the bound multipliers z and which bounds are active."""
+
     k: np.ndarray
     z: np.ndarray  # box multipliers
     clamped: np.ndarray  # bool mask: the rows held at a bound

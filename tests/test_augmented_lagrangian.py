@@ -4,9 +4,9 @@ proxsuite solves directly; the constrained box-DDP must reach its optimum."""
 import numpy as np
 import proxsuite
 import pytest
+from test_boxddp import LinearQuadratic
 
 from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
-from test_boxddp import LinearQuadratic
 
 
 class BoundedLinearQuadratic(LinearQuadratic):

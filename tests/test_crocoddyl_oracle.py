@@ -6,11 +6,11 @@ import pytest
 
 crocoddyl = pytest.importorskip("crocoddyl")
 
-from pinbal.testing import crocoddyl_reference
 from pinbal.body import load_body  # noqa: E402
 from pinbal.optimize import lqr_guess  # noqa: E402
 from pinbal.problem import BalanceProblem  # noqa: E402
 from pinbal.solvers.boxddp import rollout, solve  # noqa: E402
+from pinbal.testing import crocoddyl_reference  # noqa: E402
 
 
 @pytest.fixture(scope="module")

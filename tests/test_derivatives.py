@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from pinbal.testing.chain_urdf import random_chain
 from pinbal.body import load_body
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BalanceSettings
+from pinbal.testing.chain_urdf import random_chain
 
 STEP = 1e-6
 TOLERANCE = 1e-5  # about the error of central differences at this step, relative
@@ -59,7 +59,6 @@ def test_criterion_derivatives_match_finite_differences(name):
     body = load_body(name)
     problem = BalanceProblem(body, 10.0, BalanceSettings(horizon=0.5, velocity_weight=0.7))
     criterion, rng = problem.criterion, np.random.default_rng(2)
-    n = body.nq
     for _ in range(5):
         x, u = random_knot(problem, rng)
         lx, lu, lxx, luu = criterion.derivatives(x[None], u[None])

@@ -8,12 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pinbal.testing.chain_urdf import chain_urdf
 from pinbal.body import load_body
 from pinbal.library import grid_pushes
 from pinbal.optimize import ladder_solutions, rank
 from pinbal.simulate import feedback_controller, simulate
 from pinbal.strategy import strategy_of
+from pinbal.testing.chain_urdf import chain_urdf
 from pinbal.testing.transcription import oracle_cost
 
 COST_TOLERANCE = 0.005  # relative, the 0.5 %
@@ -36,8 +36,9 @@ def compare(body, pushes):
         oracle = oracle_cost(problem, initial=(solution.xs, solution.us))
         results[push] = (solution, oracle, problem)
         cost = "falls" if oracle is None else f"{oracle.cost:.6f}"
+        excursion = bound_violation(problem, solution.xs)
         print(f"{body.name} foot {body.foot_scale:g} {push:+.2f}: pinbal {solution.cost:.6f} "
-              f"(falls {rank(problem, solution)[0]}, largest excursion past a bound {bound_violation(problem, solution.xs):+.1e} rad)"
+              f"(falls {rank(problem, solution)[0]}, largest excursion past a bound {excursion:+.1e} rad)"
               f", oracle {cost}")
     return results
 
@@ -63,7 +64,7 @@ def test_two_link_forward_reaches_the_constrained_optimum_to_25():
     checked = {p: r for p, r in results.items() if p >= 15.0}
     assert sorted(checked) == [15.0, 17.5, 20.0, 22.5, 25.0]
     assert_agrees(checked)
-    for push, (solution, _oracle, problem) in checked.items():
+    for push, (solution, _oracle, _problem) in checked.items():
         label = strategy_of(body.joint_names, solution.xs[:, : body.nq], push)
         assert label == ("ankle" if push <= 15.0 else "hip"), (push, label)
 

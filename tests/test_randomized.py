@@ -23,16 +23,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_boxddp import LinearQuadratic, riccati
+from test_derivatives import assert_dynamics_derivatives
 
-from pinbal.testing.chain_urdf import chain_urdf
 from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BalanceSettings
 from pinbal.solvers.boxddp import Derivatives, Guess, solve
 from pinbal.solvers.qp import solve_box_qp
-from test_boxddp import LinearQuadratic, riccati
-from test_derivatives import assert_dynamics_derivatives
+from pinbal.testing.chain_urdf import chain_urdf
 
 EXAMPLES = os.environ.get("PINBAL_HYPOTHESIS_EXAMPLES")
 RANDOM = os.environ.get("PINBAL_HYPOTHESIS_RANDOM") == "1"

@@ -6,12 +6,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinbal.testing.chain_urdf import chain_urdf, random_chain
 from pinbal.body import load_body
 from pinbal.optimize import solve_push
 from pinbal.problem import BalanceProblem
+from pinbal.testing.chain_urdf import chain_urdf, random_chain
 from pinbal.testing.transcription import (
-    ALL_STARTS, aba_error, criterion, forward_dynamics, oracle_cost, solve_transcription,
+    ALL_STARTS,
+    aba_error,
+    criterion,
+    forward_dynamics,
+    oracle_cost,
+    solve_transcription,
 )
 
 FEASIBILITY = 1e-8

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-
 from test_viz_replay import run_replay, serving, write_result
+
 from pinbal.viz.strobe import write_strobe_html
 
 CHROMIUM = Path("/usr/bin/chromium")

@@ -110,6 +110,7 @@ def _exit_with_parent(loop: tornado.ioloop.IOLoop) -> None:
 
 
 def main() -> None:
+    """``python -m pinbal.viz.server``: serve until the parent process dies (module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
     port = parser.parse_args().port

@@ -2,7 +2,8 @@
 
 Same model (Pinocchio ABA, DifferentialActionModelFreeFwdDynamics, ActuationModelFull; pinbal's
 plan model has no joint stops either: they belong to its simulation), same integrator
-(IntegratedActionModelEuler: dx = (dt v + dt^2 a, dt a), q+ = q + dt v + dt^2 a, which is pinbal's semi-implicit q+ = q + dt (v + dt a) up to rounding), same cost, same torque box.
+(IntegratedActionModelEuler: dx = (dt v + dt^2 a, dt a), q+ = q + dt v + dt^2 a, which is pinbal's
+semi-implicit q+ = q + dt (v + dt a) up to rounding), same cost, same torque box.
 pinbal's state bounds are constraints, which Crocoddyl's BoxFDDP lacks: compare where none is active.
 
 Cost, term by term. Crocoddyl's running cost is dt * weight * activation(residual), with the
@@ -25,11 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pinbal.problem import BalanceProblem
 from pinbal.testing import require
 
 crocoddyl = require("crocoddyl")
-
-from pinbal.problem import BalanceProblem
 
 
 class LinearResidual(crocoddyl.ResidualModelAbstract):
@@ -40,9 +40,11 @@ class LinearResidual(crocoddyl.ResidualModelAbstract):
         self.C = np.array(C, dtype=float)
 
     def calc(self, data, x, u=None):
+        """r = C x."""
         data.r[:] = self.C @ x
 
     def calcDiff(self, data, x, u=None):
+        """dr/dx = C; r does not depend on u."""
         data.Rx[:, :] = self.C
 
 
@@ -81,6 +83,8 @@ def _terminal_costs(problem: BalanceProblem, state, nu: int) -> crocoddyl.CostMo
 
 @dataclass
 class CrocoddylProblem:
+    """The shooting problem and its running and terminal action models."""
+
     shooting: crocoddyl.ShootingProblem
     running: crocoddyl.IntegratedActionModelEuler
     terminal: crocoddyl.IntegratedActionModelEuler
@@ -109,6 +113,8 @@ def build(problem: BalanceProblem) -> CrocoddylProblem:
 
 @dataclass
 class CrocoddylResult:
+    """What SolverBoxFDDP returned."""
+
     xs: np.ndarray
     us: np.ndarray
     cost: float  # Crocoddyl's own total cost of (xs, us)

@@ -198,6 +198,8 @@ def start_guess(problem: BalanceProblem, name: str):
 
 @dataclass(frozen=True)
 class TranscriptionResult:
+    """IPOPT's answer to the NLP, as pinbal's trajectories, and how it got there."""
+
     cost: float  # J of (xs, us), evaluated in numpy
     xs: np.ndarray  # (N+1, 2n), xs[0] = problem.x0
     us: np.ndarray  # (N, n)
