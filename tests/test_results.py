@@ -1,0 +1,38 @@
+"""pinbal.results: one summary with one fall rule, and the files' atomic writes."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from pinbal.body import load_body
+from pinbal.problem import BalanceProblem
+from pinbal.results import SUMMARY_FIELDS, direction_label, summarise, write_json
+from pinbal.settings import BalanceSettings
+from pinbal.simulate import linear_controller, simulate
+
+
+def test_a_closed_loop_that_diverges_to_nan_falls():
+    problem = BalanceProblem(load_body("two_link"), 5.0, BalanceSettings(horizon=0.5))
+    sim = simulate(problem.dynamics, problem.x0, lambda i, x: np.full(2, np.nan), problem.horizon)
+    assert not np.all(np.isfinite(sim.xs))
+    assert summarise(problem, "lqr", sim).falls
+
+
+def test_a_summary_row_holds_every_field_and_only_the_details_given():
+    problem = BalanceProblem(load_body("one_link"), 5.0, BalanceSettings(horizon=1.0))
+    sim = simulate(problem.dynamics, problem.x0, linear_controller(problem.lqr.gain), problem.horizon)
+    row = summarise(problem, "lqr", sim, seed="lqr").as_dict()
+    assert list(row) == [*SUMMARY_FIELDS, "seed"]
+    assert row["falls"] is False and row["horizon"] == 1.0 and row["controller"] == "lqr"
+    assert json.loads(json.dumps(row)) == row  # plain JSON values
+
+
+def test_write_json_leaves_no_temporary_file(tmp_path):
+    write_json(tmp_path / "a" / "s.json", {"x": 1})
+    assert json.loads((tmp_path / "a" / "s.json").read_text()) == {"x": 1}
+    assert [p.name for p in (tmp_path / "a").iterdir()] == ["s.json"]
+
+
+def test_direction_labels():
+    assert (direction_label(1), direction_label(-17.5)) == ("fwd", "bwd")
