@@ -18,7 +18,7 @@ import numpy as np
 
 from pinbal.body import load_body
 from pinbal.problem import BalanceProblem
-from pinbal.results import task_dir
+from pinbal.results import direction_label, task_dir
 from pinbal.testing.transcription import oracle_cost
 
 TOLERANCE = 0.005
@@ -64,7 +64,7 @@ def main() -> None:
         missed = [r["push"] for r in group if r["oracle_balances"] and r["pinbal_falls"]]
         ratios = [r["ratio"] for r in group if r["oracle_balances"] and not r["pinbal_falls"]]
         within = sum(abs(x - 1.0) <= TOLERANCE for x in ratios)
-        print(f"{body} foot {foot:g} {'fwd' if direction > 0 else 'bwd'}: oracle balances "
+        print(f"{body} foot {foot:g} {direction_label(direction)}: oracle balances "
               f"{sum(r['oracle_balances'] for r in group)}/{len(group)}, pinbal misses {missed or 'none'}, "
               f"cost within 0.5 % at {within}/{len(ratios)}, worst ratio {max(ratios, default=float('nan')):.4f}")
     if args.json:
