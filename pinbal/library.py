@@ -73,10 +73,6 @@ class Library:
     sweeps: int = 0
     settings: BalanceSettings = DEFAULT  # those of its problems
 
-    def grid(self) -> list[float]:
-        """The grid pushes, by size (not the random starts nor the halving rungs)."""
-        return sorted((p for p, e in self.entries.items() if e.on_grid), key=abs)
-
 
 def grid_pushes(direction: int, settings: BalanceSettings = DEFAULT) -> list[float]:
     """The library grid of one direction, by size: ``grid_step`` up to ``largest_push`` and the
