@@ -14,7 +14,7 @@ from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.reproduce import CONTROLLERS, run_task
 from pinbal.results import task_dir
-from pinbal.settings import DEFAULT, QUICK
+from pinbal.settings import DEFAULT, QUICK, BalanceSettings
 from pinbal.simulate import falls
 from pinbal.solvers.boxddp import solve
 
@@ -66,15 +66,15 @@ def test_claims_schema(quick_forward, tmp_path):
 
 
 def test_resume_after_interruption(tmp_path):
-    options = {"step": 5.0, "largest": 10.0}
-    first = run_task("one_link", 1.0, 1, tmp_path, **options)
+    settings = BalanceSettings(grid_step=5.0, largest_push=10.0)
+    first = run_task("one_link", 1.0, 1, tmp_path, settings)
     assert len(first["computed"]) == 2 * len(CONTROLLERS) and not first["cached"]
     folder = task_dir(tmp_path, "one_link", 1.0, 1)
     deleted = folder / "+10.000_ddp.json"
     corrupt = folder / "+05.000_lqr.json"
     deleted.unlink()
     corrupt.write_text('{"body": "one_li')  # an interrupted write
-    second = run_task("one_link", 1.0, 1, tmp_path, **options)
+    second = run_task("one_link", 1.0, 1, tmp_path, settings)
     assert sorted(second["computed"]) == sorted([deleted.name, corrupt.name])
     assert len(second["cached"]) == 2 * len(CONTROLLERS) - 2
     assert len(second["rows"]) == len(first["rows"])
@@ -82,7 +82,7 @@ def test_resume_after_interruption(tmp_path):
     assert len({key(r) for r in second["rows"]}) == len(second["rows"])
     assert sorted(first["rows"], key=key) == sorted(second["rows"], key=key)
     assert json.loads(corrupt.read_text())["controller"] == "lqr"
-    third = run_task("one_link", 1.0, 1, tmp_path, **options)
+    third = run_task("one_link", 1.0, 1, tmp_path, settings)
     assert not third["computed"]
 
 

@@ -158,13 +158,15 @@ def test_the_paper_bodies_still_load():
 def test_a_non_converged_solve_is_a_warning_not_an_error(monkeypatch):
     """The final DDP solve hit a cap: the summary is printed, then one warning line; status 0."""
     import pinbal.cli as cli
+    import pinbal.run
 
     summary = {"body": "two_link", "controller": "ddp", "push": 5.0, "foot_scale": 1.0, "falls": False,
                "strategy": "ankle", "cost": 1.0, "joints": ["ankle", "hip"], "q_min": [0, 0], "q_max": [0, 0],
                "tau_peak": [1, 1], "ankle_saturated": False, "iterations": 300, "seconds": 1.0,
                "converged": False, "solver_reason": "iteration limit",
                "stop_impulse": 0.0, "stops_reached": []}
-    monkeypatch.setattr(cli, "run_push", lambda *a, **k: SimpleNamespace(summary=summary))
+    run = SimpleNamespace(summary=SimpleNamespace(as_dict=lambda: summary))
+    monkeypatch.setattr(pinbal.run, "run_push", lambda *a, **k: run)  # the command imports it when it runs
     result = CliRunner().invoke(cli.cli, ["solve", "--quiet"])  # click >= 8.2: stderr kept apart
     assert result.exit_code == 0, result.output
     assert "two_link (ddp), push +5 N s" in result.stdout
