@@ -24,9 +24,9 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.errors import InputError
+from pinbal.settings import BUILT_IN_BODIES
 from pinbal.urdf_check import ROLES, conforming_urdf
 
-BUILT_IN_BODIES = ("one_link", "two_link", "four_link")
 TEMPLATE = "template.urdf"  # in urdf/: `pinbal template` prints it
 
 

@@ -20,8 +20,7 @@ import pinocchio as pin
 
 from pinbal.body import Body
 from pinbal.joint_stops import JointStops
-
-TIME_STEP = 0.01
+from pinbal.settings import TIME_STEP
 
 
 def _symmetric(upper: np.ndarray) -> np.ndarray:
@@ -40,6 +39,7 @@ class Dynamics:
         self._model, self._data = body.model, body.model.createData()
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """a = ABA(q, v, tau), the joint accelerations (n,)."""
         return np.asarray(pin.aba(self.body.model, self._data, q, v, tau)).reshape(self.n)
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -2,9 +2,9 @@
 
 A single cold-started DDP falls into local minima for large pushes (a falling solution at
 17.5 N s next to a balancing hip strategy, on the two-link body). ``solve_push`` climbs a ladder
-of pushes (the paper's 2.5 N s grid, in the push's direction, up to the push). At each rung it
-screens several initial guesses for SCREEN_ITERATIONS iterations and refines every one that
-does not fall (the cheapest when all fall), keeping the best:
+of pushes (the settings' grid, the paper's 2.5 N s, in the push's direction, up to the push). At
+each rung it screens several initial guesses for ``settings.screen_iterations`` iterations and
+refines every one that does not fall (the cheapest when all fall), keeping the best:
 
 - the closed-loop rollout of the previous rung's optimal feedback law (continuation in push size),
 - the previous rung's states and controls as a multiple-shooting start (``states_guess``: box-DDP
@@ -26,7 +26,7 @@ that no larger push in that direction has one either: the set of states a body c
 is taken as star-shaped along the push (true of a linear model with convex bounds; the
 direct-transcription oracle found no exception on the paper's grid). Such rungs get a cheap
 search (``beyond_limit``): the neighbour's two guesses and the LQR plan, screened, and the best
-refined for FALLING_ITERATIONS; a balance found there is still reported as one.
+refined for ``settings.falling_iterations``; a balance found there is still reported as one.
 
 Every solve keeps the joint bounds as constraints (``pinbal.solvers.augmented_lagrangian``); the
 neighbour's guesses also carry the previous rung's multipliers and penalty. Candidates rank by
@@ -42,22 +42,21 @@ import numpy as np
 
 from pinbal.body import Body
 from pinbal.problem import BalanceProblem
+from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.simulate import falls
 from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
 from pinbal.solvers.boxddp import Guess, Solution
 
-GRID_STEP = 2.5  # N s
-SCREEN_ITERATIONS = 15
 PULSE_SECONDS = 0.1
-MAX_ITERATIONS = 500  # inner iterations over all outer ones: the augmented Lagrangian needs several
 MAX_HALVINGS = 3
-FALLING_ITERATIONS = 30  # iterating longer has not turned a falling candidate into a balance
 FEASIBLE = 1e-6  # rad: the largest bound violation of an accepted plan
 STIFF_PENALTY = 1e3  # the stiff start of the LQR plan's second screen
 
 
 @dataclass(frozen=True)
 class Optimum:
+    """The best solution of the last rung of ``solve_push``'s ladder, with the rung's problem."""
+
     problem: BalanceProblem
     solution: Solution
     seed: str  # which initial guess won at the last rung
@@ -65,6 +64,7 @@ class Optimum:
 
 
 def lqr_guess(problem: BalanceProblem) -> Guess:
+    """The LQR closed loop u = -G x as a guess (its rollout on the nonlinear model)."""
     n_steps, n = problem.horizon, problem.body.nq
     gains = np.broadcast_to(-problem.lqr.gain, (n_steps, n, 2 * n))
     return Guess(us=np.zeros((n_steps, n)), xs=np.zeros((n_steps + 1, 2 * n)), K=gains)
@@ -104,6 +104,7 @@ def states_guess(solution: Solution) -> Guess:
 
 
 def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
+    """A pulse guess for every joint and sign, named "pulse <joint><sign>"."""
     guesses = {}
     for joint, name in enumerate(problem.body.joint_names):
         for sign, label in ((1.0, "+"), (-1.0, "-")):
@@ -122,11 +123,12 @@ NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_gu
 
 
 def _screen(problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None) -> dict[str, Solution]:
-    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, SCREEN_ITERATIONS)
+    iterations = problem.settings.screen_iterations
+    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, iterations)
                 for name, guess in guesses.items()}
     if "lqr plan" in guesses:
         screened["lqr plan, stiff"] = solve_constrained(problem, guesses["lqr plan"], penalty=STIFF_PENALTY,
-                                                        max_iterations=SCREEN_ITERATIONS)
+                                                        max_iterations=iterations)
     return screened
 
 
@@ -158,11 +160,13 @@ def best_of(
         name = min(screened, key=lambda key: rank(problem, screened[key]))
         best = screened[name]
         if explore and not best.converged:
-            best, solves = warm_solve(problem, states_guess(best), best, FALLING_ITERATIONS), solves + 1
+            best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations)
+            solves += 1
         return name, best, solves
     for name, candidate in standing.items():
         if not candidate.converged:
-            standing[name], solves = warm_solve(problem, states_guess(candidate), candidate, MAX_ITERATIONS), solves + 1
+            standing[name] = warm_solve(problem, states_guess(candidate), candidate, problem.settings.refine_iterations)
+            solves += 1
     name = min(standing, key=lambda key: rank(problem, standing[key]))
     return name, standing[name], solves
 
@@ -171,16 +175,17 @@ def beyond_limit(problem: BalanceProblem, previous: Solution) -> tuple[str, Solu
     """The cheap search of a rung beyond one without a plan (the module docstring)."""
     guesses = {name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()}
     guesses["lqr plan"] = lqr_plan_guess(problem)
-    screened = {name: warm_solve(problem, guess, previous if name in NEIGHBOUR_GUESSES else None, SCREEN_ITERATIONS)
+    iterations = problem.settings.screen_iterations
+    screened = {name: warm_solve(problem, guess, previous if name in NEIGHBOUR_GUESSES else None, iterations)
                 for name, guess in guesses.items()}
     name = min(screened, key=lambda key: rank(problem, screened[key]))
     best = screened[name]
     if not best.converged:
-        best = warm_solve(problem, states_guess(best), best, FALLING_ITERATIONS)
+        best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations)
     return name, best, len(screened) + 1
 
 
-def ladder(push: float, step: float = GRID_STEP) -> list[float]:
+def ladder(push: float, step: float = DEFAULT.grid_step) -> list[float]:
     """Pushes step, 2 step, ... below |push| (with its sign), then push itself."""
     rungs = [float(np.sign(push) * step * i) for i in range(1, int(abs(push) / step + 1e-9) + 1)]
     if not rungs or abs(rungs[-1] - push) > 1e-9:
@@ -189,7 +194,7 @@ def ladder(push: float, step: float = GRID_STEP) -> list[float]:
 
 
 def ladder_solutions(
-    body: Body, rungs: list[float], progress: Callable[[str], None] | None = None, **problem_options
+    body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
 ) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
     """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
     accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
@@ -204,7 +209,7 @@ def ladder_solutions(
     halvings, limit_passed, grid = 0, False, set(rungs)
     while pending:
         rung = pending.pop(0)
-        problem = BalanceProblem(body, rung, **problem_options)
+        problem = BalanceProblem(body, rung, settings)
         can_halve = previous is not None and not (previous_falls or limit_passed) and halvings < MAX_HALVINGS
         if limit_passed:
             seed, solution, count = beyond_limit(problem, previous)
@@ -228,11 +233,10 @@ def ladder_solutions(
 
 
 def solve_push(
-    body: Body, push: float, progress: Callable[[str], None] | None = None, **problem_options
+    body: Body, push: float, settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
-    (``ladder_solutions`` over ``ladder(push)``; the last rung is ``push``)."""
-    total = 0
-    for _rung, problem, solution, seed, solves in ladder_solutions(body, ladder(push), progress, **problem_options):
-        total += solves
-    return Optimum(problem=problem, solution=solution, seed=seed, solves=total)
+    (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``)."""
+    accepted = list(ladder_solutions(body, ladder(push, settings.grid_step), settings, progress))
+    _rung, problem, solution, seed, _solves = accepted[-1]
+    return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))

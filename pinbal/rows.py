@@ -1,4 +1,4 @@
-"""The sweep rows of a reproduction: the one row filter and the one direction label.
+"""The sweep rows of a reproduction: the one row filter.
 
 A result (one task: body, foot, direction) holds ``rows``, one summary per push and controller;
 a row carries its own ``body``, ``foot_scale``, ``controller`` and signed ``push``.
@@ -19,8 +19,3 @@ def select_rows(results: list[dict], body: str, foot: float, controller: str,
             if r["body"] == body and abs(r["foot_scale"] - foot) < FOOT_TOLERANCE and r["controller"] == controller
             and (direction is None or np.sign(r["push"]) == direction)]
     return sorted(rows, key=lambda r: r["push"] * (direction or 1))
-
-
-def direction_label(direction: float) -> str:
-    """``fwd`` for a positive push direction, ``bwd`` otherwise."""
-    return "fwd" if direction > 0 else "bwd"

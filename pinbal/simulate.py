@@ -11,7 +11,8 @@ at rest on the ankle limit (it lies where it fell; the model has no ground to st
 
 "Falls" (one rule, used everywhere, on simulations and on optimized trajectories alike): the ankle
 leaves its limits at some step, or at the end of the horizon some joint is more than
-FALL_TOLERANCE from upright. A balanced body is back near upright.
+FALL_TOLERANCE from upright, or the trajectory diverged to a non-finite state. A balanced body is
+back near upright.
 "Saturated": the ankle torque reaches its limit (to 0.1 %) at some step.
 """
 from __future__ import annotations
@@ -32,6 +33,8 @@ Controller = Callable[[int, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class Simulation:
+    """A closed loop on the nonlinear model, with what the fall, saturation and stop rules say of it."""
+
     t: np.ndarray  # (N+1,)
     xs: np.ndarray  # (N+1, 2n)
     us: np.ndarray  # (N, n), the torques applied (clipped)
@@ -52,10 +55,12 @@ class Simulation:
 
     @property
     def q(self) -> np.ndarray:
+        """The joint angles (N+1, n)."""
         return self.xs[:, : self.us.shape[1]]
 
     @property
     def v(self) -> np.ndarray:
+        """The joint velocities (N+1, n)."""
         return self.xs[:, self.us.shape[1] :]
 
 
@@ -67,11 +72,14 @@ def tipped(body: Body, xs: np.ndarray) -> bool:
 
 
 def falls(body: Body, xs: np.ndarray) -> bool:
-    """The fall rule on a state trajectory."""
+    """The fall rule on a state trajectory (module docstring)."""
+    if not np.all(np.isfinite(xs)):
+        return True
     return tipped(body, xs) or bool(np.max(np.abs(xs[-1, : body.nq])) > FALL_TOLERANCE)
 
 
 def ankle_saturated(body: Body, us: np.ndarray) -> bool:
+    """The saturation rule (module docstring) on the applied torques."""
     return bool(np.max(np.abs(us[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
 
 

@@ -52,6 +52,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
+from pinbal.solvers.errors import SolverError
 from pinbal.solvers.qp import cholesky, cholesky_solve, kkt_by_enumeration, kkt_point, solve_box_qp_proxsuite
 
 ACCEPT_RATIO = 0.1
@@ -204,6 +205,54 @@ def _value_update(qx, qu, qxx, quu, qux, k, K, vx, vxx, dv, quu_k_qu, quu_K_qux)
             vxx[b, a] = s
 
 
+@njit(cache=True)
+def _q_terms(fx, fu, lx, lu, lxx, luu, lux, gap, vx, vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux):
+    """The Q terms of one knot (the module docstring) from the next knot's vx, vxx: Vx' = vx +
+    vxx d into vx_next, vxx [fx fu] into vf_x, vf_u (work arrays), then qx, qu, qxx, quu, qux."""
+    nx, nu = len(lx), len(lu)
+    for a in range(nx):
+        s = vx[a]
+        for b in range(nx):
+            s += vxx[a, b] * gap[b]
+        vx_next[a] = s
+        for b in range(nx):
+            s = 0.0
+            for c in range(nx):
+                s += vxx[a, c] * fx[c, b]
+            vf_x[a, b] = s
+        for b in range(nu):
+            s = 0.0
+            for c in range(nx):
+                s += vxx[a, c] * fu[c, b]
+            vf_u[a, b] = s
+    _add_transposed_product(lx, fx, vx_next, qx)  # Qx = lx + fx' Vx'
+    _add_transposed_product(lxx, fx, vf_x, qxx)  # Qxx = lxx + fx' Vxx fx
+    _add_transposed_product(lu, fu, vx_next, qu)  # Qu = lu + fu' Vx'
+    _add_transposed_product(luu, fu, vf_u, quu)  # Quu = luu + fu' Vxx fu
+    _add_transposed_product(lux, fu, vf_x, qux)  # Qux = lux + fu' Vxx fx
+
+
+@njit(cache=True)
+def _feedback_gain(clamped, gains, quu_reg, qux, K):
+    """K = -Quu_ff^-1 Qux_f on the free rows, zero on the clamped ones, into K (Quu_ff: the free
+    block of quu_reg = Quu + mu I); ``gains`` holds (Quu + mu I)^-1 [Qu Qux], the all-free case."""
+    nu, nx = qux.shape
+    free = np.flatnonzero(~clamped)
+    m = len(free)
+    if m == nu:
+        K[:] = -gains[:, 1:]
+        return
+    K[:] = 0.0
+    if m > 0:
+        free_factor, rhs = np.empty((m, m)), np.empty((m, nx))
+        for a in range(m):
+            rhs[a] = qux[free[a]]
+        cholesky(quu_reg, free, free_factor)
+        cholesky_solve(free_factor, rhs)
+        for a in range(m):
+            K[free[a]] = -rhs[a]
+
+
 _DONE, _NOT_POSITIVE_DEFINITE = -1, -2  # _backward_knots' returns other than a knot for proxsuite
 
 
@@ -228,27 +277,8 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
     side, z = np.empty(nu, dtype=np.int64), np.empty(nu)
     clamped = np.empty(nu, dtype=np.bool_)
     for i in range(start, -1, -1):
-        # Vx' = Vx_{i+1} + Vxx_{i+1} d_i, and Vxx_{i+1} [fx fu]
-        for a in range(nx):
-            s = Vx[i + 1, a]
-            for b in range(nx):
-                s += Vxx[i + 1, a, b] * gaps[i, b]
-            vx_next[a] = s
-            for b in range(nx):
-                s = 0.0
-                for c in range(nx):
-                    s += Vxx[i + 1, a, c] * fx[i, c, b]
-                vf_x[a, b] = s
-            for b in range(nu):
-                s = 0.0
-                for c in range(nx):
-                    s += Vxx[i + 1, a, c] * fu[i, c, b]
-                vf_u[a, b] = s
-        _add_transposed_product(lx[i], fx[i], vx_next, qx)  # Qx = lx + fx' Vx'
-        _add_transposed_product(lxx[i], fx[i], vf_x, qxx)  # Qxx = lxx + fx' Vxx fx
-        _add_transposed_product(lu[i], fu[i], vx_next, qu)  # Qu = lu + fu' Vx'
-        _add_transposed_product(luu[i], fu[i], vf_u, quu)  # Quu = luu + fu' Vxx fu
-        _add_transposed_product(lux[i], fu[i], vf_x, qux)  # Qux = lux + fu' Vxx fx
+        _q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
+                 vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
         quu_reg[:] = quu
         for a in range(nu):
             quu_reg[a, a] += mu
@@ -272,20 +302,7 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
                 clamped[:] = side != 0
             else:
                 return i
-        free = np.flatnonzero(~clamped)
-        m = len(free)
-        if m == nu:
-            K[i] = -gains[:, 1:]
-        else:
-            K[i] = 0.0
-            if m > 0:  # K = -Quu_ff^-1 Qux_f on the free rows
-                free_factor, rhs = np.empty((m, m)), np.empty((m, nx))
-                for a in range(m):
-                    rhs[a] = qux[free[a]]
-                cholesky(quu_reg, free, free_factor)
-                cholesky_solve(free_factor, rhs)
-                for a in range(m):
-                    K[i, free[a]] = -rhs[a]
+        _feedback_gain(clamped, gains, quu_reg, qux, K[i])
         _value_update(qx, qu, qxx, quu, qux, k[i], K[i], Vx[i], Vxx[i], dv, quu_k_qu, quu_K_qux)
     return _DONE
 
@@ -359,7 +376,7 @@ def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, 
             mu *= MU_FACTOR
             if mu > MU_MAX:
                 return None, mu, "regularisation overflow (Quu never positive definite)"
-        except ArithmeticError as error:  # solve_box_qp: proxsuite did not reach its precision
+        except SolverError as error:  # solve_box_qp: proxsuite did not reach its precision
             return None, mu, str(error)
 
 

@@ -15,8 +15,8 @@ import pytest
 from pinbal.claims import REGISTRY, claims_text, evaluate, results_from_tables, write_claims
 from pinbal.claims.sweep import Sweep
 from pinbal.reproduce import write_tables
-from pinbal.rows import direction_label, select_rows
-from pinbal.run import write_json
+from pinbal.results import direction_label, write_json
+from pinbal.rows import select_rows
 
 GRID = [2.5 * i for i in range(1, 11)]  # 2.5 ... 25 N s
 JOINTS = {"one_link": ["ankle"], "two_link": ["ankle", "hip"], "four_link": ["ankle", "knee", "hip", "shoulder"]}

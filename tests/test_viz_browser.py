@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-
 from test_viz_replay import lqr_result, plain_urdf, run_replay, serving, write_result
+
 from pinbal.viz.server import with_overlay
 from pinbal.viz.strobe import write_strobe_html
 

@@ -46,6 +46,7 @@ class Page:
     labels: list[Label] = field(default_factory=list)
 
     def label(self, node: meshcat.Visualizer, at, text: str, kind: str, until: float | None = None) -> None:
+        """Pin ``text`` at ``at`` in the frame of the scene node ``node`` (shown until ``until`` s)."""
         self.labels.append(Label(text, list(node.path.entries), tuple(float(c) for c in at), kind, until))
 
     def html(self) -> str:

@@ -34,6 +34,7 @@ from meshcat.servers.zmqserver import (
 )
 
 from pinbal.errors import InputError
+from pinbal.results import atomic_write
 
 HOST = "127.0.0.1"
 
@@ -126,8 +127,6 @@ def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
 def write_static_html(viewer: meshcat.Visualizer, path: str | Path, overlay: str = "") -> Path:
     """Write the viewer's scene (and its animation), atomically, as a self-contained page that opens
     offline, with the HTML ``overlay`` before its ``</body>``."""
-    from pinbal.run import atomic_write  # not at the top: ``python -m pinbal.viz.server`` starts without pinocchio
-
     path = Path(path)
     try:
         page = with_overlay(viewer.static_html(), overlay)
@@ -154,6 +153,7 @@ def _exit_with_parent(loop: tornado.ioloop.IOLoop) -> None:
 
 
 def main() -> None:
+    """``python -m pinbal.viz.server``: serve until the parent process dies (module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
     parser.add_argument("--overlay", type=Path, default=None, help="HTML for the page, read at each request")

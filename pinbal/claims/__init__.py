@@ -11,7 +11,8 @@ from __future__ import annotations
 from importlib import resources
 
 from pinbal.claims import four_link, general, lqr_claims, one_link, two_link  # noqa: F401  (they register)
-from pinbal.claims.registry import REGISTRY, evaluate_all as evaluate
+from pinbal.claims.registry import REGISTRY
+from pinbal.claims.registry import evaluate_all as evaluate
 from pinbal.claims.report import headline, write_claims
 from pinbal.claims.tables import results_from_tables
 

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 from pinbal.claims.registry import claim
 from pinbal.claims.sweep import Sweep, handles
-from pinbal.rows import direction_label, select_rows
+from pinbal.results import direction_label
+from pinbal.rows import select_rows
+
 
 @claim("C20", "one criterion for all push sizes: the same optimizer and cost produce every strategy",
        reads=("ddp+", "ddp-"))

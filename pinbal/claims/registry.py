@@ -23,6 +23,7 @@ UNEXPLAINED = ("disagrees; cause not established by this run (candidates: the gr
 class Claim:
     """``body`` None: a claim on every body of the run (it reads ``sweep.results``).
     ``explain``: the note of a disagreement the function left unexplained, from the sweep."""
+
     id: str
     paper: str
     body: str | None

@@ -6,8 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from pinbal.claims.registry import evaluate_all
-from pinbal.rows import direction_label
-from pinbal.run import atomic_write, write_json
+from pinbal.results import atomic_write, direction_label, write_json
 
 
 def headline(claims: list[dict]) -> str:

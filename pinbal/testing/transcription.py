@@ -18,12 +18,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 import pinocchio as pin
 
 from pinbal.problem import BalanceProblem
 from pinbal.simulate import falls
+from pinbal.testing import require
+
+ca = require("casadi")
 
 STARTS = ("lqr", "zeros")  # oracle_cost's default
 ALL_STARTS = STARTS + ("rollout",)
@@ -196,6 +198,8 @@ def start_guess(problem: BalanceProblem, name: str):
 
 @dataclass(frozen=True)
 class TranscriptionResult:
+    """IPOPT's answer to the NLP, as pinbal's trajectories, and how it got there."""
+
     cost: float  # J of (xs, us), evaluated in numpy
     xs: np.ndarray  # (N+1, 2n), xs[0] = problem.x0
     us: np.ndarray  # (N, n)
