@@ -91,12 +91,20 @@ def _human_summary(s: dict) -> str:
     plan = f", plan bound violation {s['plan_violation']:.1e} rad" if "plan_violation" in s else ""
     return (
         f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}: {verdict}, "
-        f"{s['strategy']} strategy, cost {s['cost']:.4f}\n"
+        f"{s['strategy']} strategy, cost {s['cost']:.4f}{_cost_note(s)}\n"
         f"  angles (rad): {angles}\n  peak torques (N m): {torques}"
         f"{'  (ankle saturated)' if s['ankle_saturated'] else ''}\n"
         f"  closed loop: {stops}{plan}\n"
         f"  {s['iterations']} DDP iterations, {s['seconds']:.1f} s"
     )
+
+
+def _cost_note(s: dict) -> str:
+    """What the printed cost is: the paper's criterion of the simulated closed loop, which differs
+    from the last rung's plan cost (the progress lines) by the closed loop's deviation from the plan."""
+    if "optimized_cost" not in s:
+        return " (the criterion of the closed loop)"
+    return f" (the criterion of the closed loop; the plan's own: {s['optimized_cost']:.4f})"
 
 
 LAZY_COMMANDS = {  # name: (module, command, its line in ``pinbal --help``)

@@ -35,6 +35,7 @@ not, then cost.
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
@@ -207,10 +208,16 @@ def ladder_solutions(
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
     halvings, limit_passed, grid = 0, False, set(rungs)
+    started, done = time.perf_counter(), 0
     while pending:
         rung = pending.pop(0)
         problem = BalanceProblem(body, rung, settings)
         can_halve = previous is not None and not (previous_falls or limit_passed) and halvings < MAX_HALVINGS
+        if progress is not None:
+            where = f"rung {done + 1}/{done + len(pending) + 1}, {time.perf_counter() - started:.1f} s"
+            how = ("the cheap search beyond the last push without a plan" if limit_passed else
+                   "screening the LQR, the LQR plan" + (" and the neighbour's two guesses" if previous is not None else ""))
+            progress(f"{rung:+.3f} N s ({where}): {how}")
         if limit_passed:
             seed, solution, count = beyond_limit(problem, previous)
         else:
@@ -219,14 +226,14 @@ def ladder_solutions(
         solution_falls, infeasible, _ = rank(problem, solution)  # a non-finite trajectory falls
         if progress is not None:
             verdict = "falls" if solution_falls else "balances" + (" (bounds not met)" if infeasible else "")
-            progress(f"{rung:+.3f} N s: {verdict}, plan cost {solution.cost:.4f} from the {seed} guess"
+            progress(f"{rung:+.3f} N s: {verdict}, plan cost {solution.cost:.4f} from the {seed} guess, {count} solves"
                      + (f"; halving the step to {0.5 * (previous_push + rung):+.3f} N s" if solution_falls and can_halve else ""))
         if solution_falls and can_halve:
             halvings += 1
             pending.insert(0, rung)
             pending.insert(0, 0.5 * (previous_push + rung))
             continue
-        previous, previous_push, previous_falls = solution, rung, solution_falls
+        previous, previous_push, previous_falls, done = solution, rung, solution_falls, done + 1
         limit_passed = limit_passed or ((solution_falls or infeasible) and rung in grid)
         yield rung, problem, solution, seed, solves
         solves = 0
