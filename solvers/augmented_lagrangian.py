@@ -19,7 +19,8 @@ After each inner solve lambda <- max(0, lambda + rho c); rho grows by PENALTY_FA
 largest violation did not fall below VIOLATION_DECREASE times the last one. The loop stops when
 the violation is at most ``tolerance`` and the inner solve converged, or, as infeasible, when
 the violation has not fallen below STALL_DECREASE times the last one for STALLS outer iterations
-in a row (a body that tips over the foot cannot keep the ankle's bounds at any penalty). The returned cost is the
+in a row (GROSS_STALLS while it exceeds GROSS_VIOLATION times the tolerance: near the tolerance a
+feasible problem's violation may pause for a few outer iterations, a gross one does not) (a body that tips over the foot cannot keep the ankle's bounds at any penalty). The returned cost is the
 problem's own J, without the penalty. Multipliers and penalty can be carried to a neighbouring
 problem (a push ladder) as a warm start.
 """
@@ -36,7 +37,8 @@ PENALTY_FACTOR = 10.0
 PENALTY_MAX = 1e9
 VIOLATION_DECREASE = 0.25
 MAX_OUTER = 20
-STALL_DECREASE, STALLS = 0.9, 2
+STALL_DECREASE, STALLS = 0.9, 3
+GROSS_STALLS, GROSS_VIOLATION = 2, 1e3  # fewer stalls suffice above GROSS_VIOLATION x tolerance
 
 
 @dataclass
@@ -125,7 +127,7 @@ def solve_constrained(
             reason = "iteration limit"
             break
         stalls = stalls + 1 if worst > STALL_DECREASE * previous_violation else 0
-        if stalls >= STALLS:
+        if stalls >= (GROSS_STALLS if worst > GROSS_VIOLATION * tolerance else STALLS):
             reason = f"constraints look infeasible: the violation stalls at {worst:.3g}"
             break
         if worst > VIOLATION_DECREASE * previous_violation:
