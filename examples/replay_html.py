@@ -14,7 +14,8 @@ from pathlib import Path
 import pinbal
 from pinbal.run import save_run
 from pinbal.viz.command import show
-from pinbal.viz.replay import load_result
+from pinbal.viz.overlay import Page
+from pinbal.viz.replay import link_colours, load_result
 from pinbal.viz.server import meshcat_server, write_static_html
 
 PUSH = 17.5  # N s forward: the two-link body's hip strategy
@@ -25,8 +26,10 @@ def main(folder: Path) -> None:
     save_run(run, folder)
     with meshcat_server() as server:  # a meshcat server on 127.0.0.1, stopped on exit
         viewer = server.visualizer()
-        show(viewer, load_result(folder), speed=1.0, strobe_dt=0.25)
-        page = write_static_html(viewer, folder / "replay.html")
+        result = load_result(folder)
+        overlay = Page(result.title, link_colours(result.body))  # the title, clock, legend and labels
+        show(viewer, result, overlay, speed=1.0, strobe_dt=0.25)
+        page = write_static_html(viewer, folder / "replay.html", overlay.html())
     print(f"{run.summary.strategy} strategy at {PUSH:+g} N s: wrote {page}")
 
 

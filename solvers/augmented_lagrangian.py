@@ -19,9 +19,10 @@ After each inner solve lambda <- max(0, lambda + rho c); rho grows by PENALTY_FA
 largest violation did not fall below VIOLATION_DECREASE times the last one. The loop stops when
 the violation is at most ``tolerance`` and the inner solve converged, or, as infeasible, when
 the violation has not fallen below STALL_DECREASE times the last one for STALLS outer iterations
-in a row (GROSS_STALLS while it exceeds GROSS_VIOLATION times the tolerance: near the tolerance a
-feasible problem's violation may pause for a few outer iterations, a gross one does not) (a body that tips over the foot cannot keep the ankle's bounds at any penalty). The returned cost is the
-problem's own J, without the penalty. Multipliers and penalty can be carried to a neighbouring
+in a row (a body that tips over the foot cannot keep the ankle's bounds at any penalty), or for
+GROSS_STALLS while it exceeds GROSS_VIOLATION times the tolerance (near the tolerance a feasible
+problem's violation may pause for a few outer iterations; a gross one does not). The returned cost
+is the problem's own J, without the penalty. Multipliers and penalty can be carried to a neighbouring
 problem (a push ladder) as a warm start.
 """
 from __future__ import annotations

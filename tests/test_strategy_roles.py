@@ -11,6 +11,7 @@ from lxml import etree
 
 from pinbal.body import load_body, urdf_path_of
 from pinbal.run import run_push
+from pinbal.settings import BalanceSettings
 from pinbal.strategy import strategy_of
 
 
@@ -49,7 +50,7 @@ def without_roles(text):
 
 
 def ddp(body, push, velocity_weight=None):
-    return run_push(body, push, "ddp", horizon=1.0, velocity_weight=velocity_weight)
+    return run_push(body, push, "ddp", BalanceSettings(horizon=1.0, velocity_weight=velocity_weight))
 
 
 # --- the rule on hand-made trajectories ----------------------------------------------------------
@@ -99,14 +100,14 @@ def test_without_declarations_the_naming_rule_gives_the_roles(tmp_path):
 # --- renamed and flipped bodies: same physics, same labels, same costs ---------------------------
 
 def test_renamed_and_flipped_two_link_bodies_give_the_hip_strategy_and_the_same_cost(tmp_path):
-    built_in = ddp(load_body("two_link"), 17.5).summary
+    built_in = ddp(load_body("two_link"), 17.5).summary.as_dict()
     assert built_in["strategy"] == "hip" and not built_in["falls"]
     variants = {
         "renamed": renamed("two_link", {"ankle": "j1", "hip": "j2"}),
         "flipped": flipped("two_link", ["ankle", "hip"]),
     }
     for name, text in variants.items():
-        summary = ddp(load_body(written(tmp_path, name, text)), 17.5).summary
+        summary = ddp(load_body(written(tmp_path, name, text)), 17.5).summary.as_dict()
         assert summary["strategy"] == "hip", name
         assert summary["cost"] == pytest.approx(built_in["cost"], rel=1e-9), name
         assert summary["q_min"] == pytest.approx(built_in["q_min"], abs=1e-9), name
@@ -121,8 +122,8 @@ def test_a_four_link_body_with_flipped_knee_and_shoulder_solves_the_same(tmp_pat
     body = load_body(written(tmp_path, "flipped", flipped("four_link", ["knee", "shoulder"])))
     assert body.q_lower == pytest.approx([-0.4, -0.01, -1.5, -0.5])
     run = ddp(body, 10.0, velocity_weight=1.0)
-    assert run.summary["strategy"] == built_in.summary["strategy"]
-    assert run.summary["cost"] == pytest.approx(built_in.summary["cost"], rel=1e-9)
+    assert run.summary.strategy == built_in.summary.strategy
+    assert run.summary.cost == pytest.approx(built_in.summary.cost, rel=1e-9)
     assert run.simulation.q == pytest.approx(built_in.simulation.q, abs=1e-9)
 
 

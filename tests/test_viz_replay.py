@@ -27,6 +27,7 @@ from click.testing import CliRunner
 from pinbal.body import load_body, urdf_path_of
 from pinbal.cli import cli
 from pinbal.reproduce import run_task, task_dir
+from pinbal.settings import BalanceSettings
 from pinbal.trajectory_file import read_trajectory, write_trajectory
 from pinbal.viz.command import replay
 from pinbal.viz.replay import LINK_PALETTE, Extent, extent_of, load_result
@@ -309,7 +310,7 @@ def test_the_server_listens_on_127_0_0_1_only_and_stops_on_ctrl_c(tmp_path):
 
 
 def test_a_reproduce_cache_entry_is_a_trajectory_file_that_replays(tmp_path):
-    run_task("one_link", 1.0, 1, tmp_path, step=5.0, largest=10.0)
+    run_task("one_link", 1.0, 1, tmp_path, BalanceSettings(grid_step=5.0, largest_push=10.0))
     entry = task_dir(tmp_path, "one_link", 1.0, 1) / "+05.000_library.npz"
     summary = json.loads(entry.with_suffix(".json").read_text())
     stored = read_trajectory(entry)
