@@ -53,8 +53,13 @@ def urdf_path_of(body: str | Path) -> Path:
             return Path(path)
     path = Path(body)
     if path.suffix.lower() != ".urdf" and not path.exists():
+        from pinbal.sagittal import cached_urdf, is_robot_name
+
+        if is_robot_name(str(body)):  # an example-robot-data model, reduced once and cached
+            return cached_urdf(str(body))
         raise InputError(
-            f"unknown body '{body}': use one of {', '.join(BUILT_IN_BODIES)} or a path to a URDF file"
+            f"unknown body '{body}': use one of {', '.join(BUILT_IN_BODIES)}, an example-robot-data "
+            "humanoid (pinbal bodies) or a path to a URDF file"
         )
     return path
 

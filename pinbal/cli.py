@@ -132,8 +132,9 @@ cli.add_command(replay)
 @click.option("--quick", is_flag=True,
               help="Full foot only, grid 5 N s (plus 17.5 N s, the two-link transition), both directions; "
                    "the two-link body unless --body is given.")
-@click.option("--body", "bodies", multiple=True, type=click.Choice(BUILT_IN_BODIES),
-              help="Reproduce this body only; repeat for several [default: all, two_link with --quick]. "
+@click.option("--body", "bodies", multiple=True,
+              help=f"Reproduce this body only ({', '.join(BUILT_IN_BODIES)} or an example-robot-data humanoid, "
+                   "see pinbal bodies); repeat for several [default: all, two_link with --quick]. "
                    "Claims on the others are reported as not measured.")
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: all cores].")
 @click.option("--no-figures", is_flag=True, help="Skip the matplotlib figures.")
@@ -148,6 +149,12 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
 
     if jobs is not None and jobs < 1:
         click.echo("pinbal: error: --jobs must be at least 1", err=True)
+        sys.exit(2)
+    try:
+        for body in bodies:  # an example-robot-data name is reduced here, once, before the workers start
+            load_body(body)
+    except InputError as error:
+        click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
     from pinbal.claims import headline
 
@@ -165,6 +172,49 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
     click.echo(f"claims: {headline(report['claims'])} Exchange improvements: "
                f"{sum(len(r['log']['improvements']) for r in report['results'])}; "
                f"{report['timing']['seconds']:.0f} s; written to {out_dir}")
+
+
+@cli.command()
+@click.argument("robot")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Where to write the URDF [default: ROBOT.urdf].")
+@click.option("--arms/--no-arms", default=True, show_default=True,
+              help="One lumped arm on the shoulder pitch axis, or the arms folded into the trunk.")
+@click.option("--joints", default="ankle,knee,hip,shoulder", show_default=True,
+              help="The sagittal joints to keep (ankle included); a dropped joint merges its two segments.")
+@click.option("--default", "fill", is_flag=True,
+              help="Fill what the model lacks (limits, efforts, sole, shoulder pitch) and say what was filled.")
+def sagittal(robot, out_path, arms, joints, fill):
+    """Reduce an example-robot-data humanoid at its neutral pose to pinbal's planar chain.
+
+    Both legs are lumped (masses and pitch inertias summed), pelvis, spine and head form the trunk,
+    the arms one arm; bounds and torque limits come from the pitch joints, the foot from the sole.
+    See pinbal/sagittal.py for the rules."""
+    from pinbal.sagittal import write_sagittal
+
+    out_path = out_path or Path(f"{robot}.urdf")
+    try:
+        reduction = write_sagittal(robot, out_path, tuple(j.strip() for j in joints.split(",") if j.strip()),
+                                   arms, fill)
+    except InputError as error:
+        click.echo(f"pinbal: error: {error}", err=True)
+        sys.exit(2)
+    for line in reduction.filled:
+        click.echo(f"pinbal: {robot}: filled in {line}", err=True)
+    body = load_body(out_path)
+    click.echo(f"wrote {out_path}: {robot} as {len(body.joint_names)} joints ({', '.join(body.joint_names)}), "
+               f"{body.total_mass:.2f} kg, foot {body.foot_length:.3f} m")
+
+
+@cli.command()
+def bodies():
+    """The built-in bodies and the example-robot-data humanoids `pinbal sagittal` reduces."""
+    from pinbal.sagittal import HUMANOIDS, describe
+
+    click.echo(f"{'body':<16} {'joints':>6} {'mass (kg)':>10} {'height (m)':>10}  sagittal chain")
+    for name in BUILT_IN_BODIES + HUMANOIDS:
+        row = describe(name)
+        click.echo(f"{name:<16} {row['joints']:>6} {row['mass']:>10.2f} {row['height']:>10.2f}  {row['chain']}")
 
 
 def _raise_terminated(signum, frame):

@@ -223,6 +223,7 @@ def tasks_for(quick: bool, bodies: tuple[str, ...] = ()) -> list[tuple[str, floa
     bodies = bodies or (("two_link",) if quick else BODIES)
     feet = FEET[:1] if quick else FEET
     order = [b for b in ("four_link", "two_link", "one_link") if b in bodies]  # slowest first
+    order += [b for b in bodies if b not in order]  # example-robot-data bodies (pinbal.sagittal)
     return [(b, f, d) for b in order for f in feet for d in (-1, 1)]
 
 
