@@ -200,7 +200,7 @@ def sagittal(robot, out_path, arms, joints, fill):
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
     for line in reduction.filled:
-        click.echo(f"pinbal: {robot}: filled in {line}", err=True)
+        click.echo(f"pinbal: {robot}: {line}", err=True)
     body = load_body(out_path)
     click.echo(f"wrote {out_path}: {robot} as {len(body.joint_names)} joints ({', '.join(body.joint_names)}), "
                f"{body.total_mass:.2f} kg, foot {body.foot_length:.3f} m")

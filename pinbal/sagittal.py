@@ -41,6 +41,7 @@ PITCH_COSINE = np.cos(np.radians(30.0))
 SHOULDER_SHARE = 0.75
 FOOT_TOLERANCE = 0.05  # m: leaves this close to the lowest one are feet
 SYMMETRY_TOLERANCE = 1e-3  # m: left and right joint placements may differ by this in x and z
+MAX_STANCE = 0.2  # rad: the balanced stance's leg angles may differ from neutral by this
 UNLIMITED = 1e10  # Pinocchio's "no limit" is the largest float
 # --default: the paper's four-link bounds, its efforts scaled by mass (it weighs 70 kg)
 DEFAULT_BOUNDS = {"ankle": (-0.4, 0.8), "knee": (-0.01, 2.5), "hip": (-1.5, 0.1), "shoulder": (-0.5, 2.5)}
@@ -64,7 +65,8 @@ class Reduction:
     sides: dict[str, list[tuple[int, float]]]  # joint -> [(full joint id, theta / q), ...] per side
     model: pin.Model  # the full model
     neutral: np.ndarray  # its configuration the reduction was read at (the base turned for iCub)
-    filled: list[str] = field(default_factory=list)  # what --default filled in
+    filled: list[str] = field(default_factory=list)  # what --default filled in, and bounds widened
+    stance: dict[str, float] = field(default_factory=dict)  # angle from neutral of pinbal's upright
 
 
 def is_robot_name(name: str) -> bool:
@@ -108,7 +110,37 @@ def reduce_robot(name: str, joints=SAGITTAL_JOINTS, arms: bool = True, default: 
     top = pivots["shoulder"] if "shoulder" in pivots else shoulder_top
     hip = _mean_placement(name, model, data, [leg["hip"] for leg in legs])
     push = (hip + top) / 2 if top is not None else segments["trunk"].lever.copy() if "trunk" in segments else hip
-    return Reduction(name, kept, pivots, segments, lower, upper, effort, sole, push, sides, model, neutral, filled)
+    reduction = Reduction(name, kept, pivots, segments, lower, upper, effort, sole, push, sides, model, neutral,
+                          filled)
+    _stand(reduction)
+    return reduction
+
+
+def _stand(reduction: Reduction) -> None:
+    """Set pinbal's upright (q = 0) to the balanced stance nearest neutral, where gravity needs no
+    torque (g(q) = 0: each segment's load straight above its joint, the arm hanging), as pinbal's
+    controllers assume; bounds are shifted by it, and widened to hold it where neutral is at a
+    bound (a knee locked straight)."""
+    from scipy.optimize import fsolve
+
+    model = pin.buildModelFromXML(urdf_text(reduction))
+    data = model.createData()
+    guess = np.zeros(model.nq)
+    if "shoulder" in reduction.joints:  # start with the arm hanging straight down
+        arm = reduction.segments["arm"].lever - reduction.pivots["shoulder"]
+        guess[reduction.joints.index("shoulder")] = np.arctan2(-arm[0], -arm[2])
+    stance, _, converged, _ = fsolve(lambda q: pin.computeGeneralizedGravity(model, data, q), guess,
+                                     full_output=True, xtol=1e-13)
+    legs = [j for j in reduction.joints if j != "shoulder"]
+    if converged != 1 or np.max(np.abs(stance[: len(legs)])) > MAX_STANCE:
+        raise InputError(f"{reduction.robot}: no balanced stance within {MAX_STANCE} rad of neutral")
+    for joint, angle in zip(reduction.joints, stance):
+        reduction.stance[joint] = float(angle)
+        lower, upper = reduction.lower[joint] - angle, reduction.upper[joint] - angle
+        if lower > 0 or upper < 0:
+            reduction.filled.append(f"{joint} bounds [{lower:.4f}, {upper:.4f}] (neutral's, from the balanced stance) "
+                                    "widened to hold the stance, 0")
+        reduction.lower[joint], reduction.upper[joint] = min(lower, 0.0), max(upper, 0.0)
 
 
 def _place(model: pin.Model, data: pin.Data, q: np.ndarray, turned: bool = False) -> np.ndarray:
@@ -264,7 +296,7 @@ def _corners(model, data, geometry_model, joints) -> np.ndarray:
 def _missing(name, what, default, filled, filling) -> None:
     if not default:
         raise InputError(f"{name} has no {what}; pass --default to use {filling}")
-    filled.append(f"no {what}: {filling}")
+    filled.append(f"no {what}: used {filling}")
 
 
 def _angle_sign(model: pin.Model, data: pin.Data, joint: int) -> int:
@@ -298,7 +330,7 @@ def _names(model: pin.Model, pairs) -> str:
 
 
 def full_configuration(reduction: Reduction, theta: np.ndarray) -> np.ndarray:
-    """The full model's configuration at sagittal angles ``theta`` (both sides alike, the other
+    """The full model's configuration at pinbal angles ``theta`` of the reduced body (both sides alike, the other
     joints at neutral), its base placed so that the left foot keeps its neutral placement."""
     model, data = reduction.model, reduction.model.createData()
     pin.forwardKinematics(model, data, reduction.neutral)
@@ -307,10 +339,10 @@ def full_configuration(reduction: Reduction, theta: np.ndarray) -> np.ndarray:
     q = reduction.neutral.copy()
     for angle, joint in zip(theta, reduction.joints):
         for j, sign in reduction.sides[joint]:
-            q[model.joints[j].idx_q] = sign * angle
+            q[model.joints[j].idx_q] = sign * (angle + reduction.stance.get(joint, 0.0))
     pin.forwardKinematics(model, data, q)
-    base = standing * data.oMi[foot].inverse() * data.oMi[1]
-    q[:7] = pin.SE3ToXYZQUAT(base)
+    base = standing * data.oMi[foot].inverse() * data.oMi[1]  # where the root joint's frame must be
+    q[:7] = pin.SE3ToXYZQUAT(model.jointPlacements[1].inverse() * base)
     return q
 
 
@@ -333,8 +365,8 @@ def urdf_text(reduction: Reduction) -> str:
     for index, (link, joint) in enumerate(zip(links[1:], r.joints)):
         parent = links[index]
         end = tops[index] if tops[index] is not None else frame[link] + 2 * (r.segments[link].lever - frame[link])
-        parts.append(_joint(joint, parent, link, frame[link] - frame[parent], r.lower[joint], r.upper[joint],
-                            r.effort[joint]))
+        parts.append(_joint(joint, parent, link, frame[link] - frame[parent], r.stance.get(joint, 0.0),
+                            r.lower[joint], r.upper[joint], r.effort[joint]))
         parts.append(_link(link, r.segments[link], frame[link], end))
     trunk = next(link for link in reversed(links) if link != "arm")
     parts.append(f'  <joint name="push_site" type="fixed">\n    <parent link="{trunk}"/>\n    <child link="push"/>\n'
@@ -352,9 +384,10 @@ def _foot_link(r: Reduction, ankle: np.ndarray) -> str:
             f'    <collision>\n      {box}\n    </collision>\n  </link>')
 
 
-def _joint(name, parent, child, offset, lower, upper, effort) -> str:
+def _joint(name, parent, child, offset, stance, lower, upper, effort) -> str:
+    """The joint at ``offset`` from its parent's frame, turned by ``stance`` about its axis 0 -1 0."""
     return (f'  <joint name="{name}" type="revolute">\n    <parent link="{parent}"/>\n    <child link="{child}"/>\n'
-            f'    <origin xyz="{_xyz(offset)}"/>\n    <axis xyz="0 -1 0"/>\n'
+            f'    <origin xyz="{_xyz(offset)}" rpy="0 {_g(-stance)} 0"/>\n    <axis xyz="0 -1 0"/>\n'
             f'    <limit lower="{_g(lower)}" upper="{_g(upper)}" effort="{_g(effort)}" velocity="100"/>\n  </joint>')
 
 
@@ -421,7 +454,7 @@ def cached_urdf(name: str) -> Path:
     if not path.is_file():
         reduction = write_sagittal(name, path, default=True)
         for line in reduction.filled:
-            print(f"pinbal: {name}: filled in {line}", file=sys.stderr)
+            print(f"pinbal: {name}: {line}", file=sys.stderr)
     return path
 
 
