@@ -23,7 +23,8 @@ SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm"}  # F: fall
 def _common_options(command):
     options = [
         click.option("--body", "body_name", default="two_link", show_default=True,
-                     help=f"{', '.join(BUILT_IN_BODIES)}, or a path to a URDF obeying pinbal's conventions "
+                     help=f"{', '.join(BUILT_IN_BODIES)}, an example-robot-data humanoid (reduced once and cached, "
+                          "see pinbal bodies), or a path to a URDF obeying pinbal's conventions "
                           "(root link 'foot' with a box collision, a 'push' link, revolute joints about 0 -1 0)."),
         click.option("--push", type=float, default=15.0, show_default=True,
                      help="Horizontal impulse at mid-torso, N s; positive pushes forward (+x)."),

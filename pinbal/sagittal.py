@@ -20,6 +20,11 @@ traversed from the foot up, so theta = s q with s the sign of the joint axis' y;
 traversed downwards, theta = -s q); the torque bound is the sum of both sides' efforts. The foot
 box is the sole: the world bounding box of the feet's collision geometry (visual if none).
 The push site is at mid-trunk: halfway from the hip axis to the shoulder.
+
+pinbal's controllers linearise about q = 0 as an equilibrium, but at neutral a real body's loads
+are not straight above its joints. So the chain's q = 0 is the balanced stance nearest neutral
+(g(q) = 0, the arm hanging), a few hundredths of a radian away for the legs: the joint origins
+turn each link by it, and the bounds are shifted by it (``Reduction.stance``, neutral = -stance).
 """
 from __future__ import annotations
 
@@ -107,9 +112,9 @@ def reduce_robot(name: str, joints=SAGITTAL_JOINTS, arms: bool = True, default: 
     segments = _segments(name, model, data, legs, shoulders, kept)
     lower, upper, effort = _limits(name, model, sides, sum(i.mass for i in model.inertias), default, filled)
     sole = _sole(name, robot, data, legs, pivots, default, filled)
-    top = pivots["shoulder"] if "shoulder" in pivots else shoulder_top
+    top = pivots.get("shoulder", shoulder_top)
     hip = _mean_placement(name, model, data, [leg["hip"] for leg in legs])
-    push = (hip + top) / 2 if top is not None else segments["trunk"].lever.copy() if "trunk" in segments else hip
+    push = (hip + top) / 2 if top is not None else list(segments.values())[-1].lever  # no arms: the trunk's CoM
     reduction = Reduction(name, kept, pivots, segments, lower, upper, effort, sole, push, sides, model, neutral,
                           filled)
     _stand(reduction)
@@ -129,10 +134,10 @@ def _stand(reduction: Reduction) -> None:
     if "shoulder" in reduction.joints:  # start with the arm hanging straight down
         arm = reduction.segments["arm"].lever - reduction.pivots["shoulder"]
         guess[reduction.joints.index("shoulder")] = np.arctan2(-arm[0], -arm[2])
-    stance, _, converged, _ = fsolve(lambda q: pin.computeGeneralizedGravity(model, data, q), guess,
-                                     full_output=True, xtol=1e-13)
+    stance = fsolve(lambda q: pin.computeGeneralizedGravity(model, data, q), guess)
+    residual = np.max(np.abs(pin.computeGeneralizedGravity(model, data, stance)))
     legs = [j for j in reduction.joints if j != "shoulder"]
-    if converged != 1 or np.max(np.abs(stance[: len(legs)])) > MAX_STANCE:
+    if residual > 1e-8 or np.max(np.abs(stance[: len(legs)])) > MAX_STANCE:
         raise InputError(f"{reduction.robot}: no balanced stance within {MAX_STANCE} rad of neutral")
     for joint, angle in zip(reduction.joints, stance):
         reduction.stance[joint] = float(angle)

@@ -189,3 +189,21 @@ def test_body_name_is_reduced_once_into_the_cache(tmp_path):
     assert second.returncode == 0 and "no shoulder pitch joint" not in second.stderr  # read from the cache
     bad = pinbal("lqr", "--body", "nosuchrobot", env=env)
     assert bad.returncode == 2 and "unknown body 'nosuchrobot'" in bad.stderr
+
+
+def test_bodies_lists_built_ins_and_humanoids_with_their_full_mass():
+    import example_robot_data
+
+    result = pinbal("bodies")
+    assert result.returncode == 0, result.stderr
+    rows = {line.split()[0]: line.split() for line in result.stdout.splitlines()[1:]}
+    assert rows["four_link"][1:3] == ["4", "70.00"]
+    talos = example_robot_data.load("talos").model
+    assert rows["talos"][1] == str(talos.nv - 6)
+    assert float(rows["talos"][2]) == pytest.approx(sum(i.mass for i in talos.inertias), abs=0.005)
+    assert 1.5 < float(rows["human"][3]) < 2.0  # the human model's height, sole to the top of the head
+
+
+def test_reproduce_rejects_an_unknown_body():
+    result = pinbal("reproduce", "--body", "nosuchrobot", "--out", "/nonexistent/never")
+    assert result.returncode == 2 and result.stderr.startswith("pinbal: error: unknown body 'nosuchrobot'")
