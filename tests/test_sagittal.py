@@ -207,3 +207,11 @@ def test_bodies_lists_built_ins_and_humanoids_with_their_full_mass():
 def test_reproduce_rejects_an_unknown_body():
     result = pinbal("reproduce", "--body", "nosuchrobot", "--out", "/nonexistent/never")
     assert result.returncode == 2 and result.stderr.startswith("pinbal: error: unknown body 'nosuchrobot'")
+
+
+def test_reproduce_plans_tasks_for_a_robot_body():
+    from pinbal.reproduce import tasks_for
+
+    assert tasks_for(False, ("four_link", "human")) == [
+        ("four_link", 1.0, -1), ("four_link", 1.0, 1), ("four_link", 0.5, -1), ("four_link", 0.5, 1),
+        ("human", 1.0, -1), ("human", 1.0, 1), ("human", 0.5, -1), ("human", 0.5, 1)]
