@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from lxml import etree
 
 from pinbal.errors import InputError
 from pinbal.settings import BUILT_IN_BODIES
@@ -87,6 +88,16 @@ def _packaged(file: str) -> Path:
     folder = resources.files("pinbal.urdf")  # the repository's urdf/, installed inside pinbal
     with resources.as_file(folder / file) as path:
         return Path(path)
+
+
+def describe_body(body: Body) -> dict:
+    """``pinbal bodies``' row of a pinbal body: joints, mass, height (m, sole to top), chain."""
+    data = body.model.createData()
+    pin.framesForwardKinematics(body.model, data, pin.neutral(body.model))
+    top = max(frame.translation[2] for frame in data.oMf)
+    box = etree.fromstring(body.urdf_xml.encode()).find("link[@name='foot']/collision/geometry/box")
+    return {"joints": body.nq, "mass": body.total_mass, "height": top + float(box.get("size").split()[2]),
+            "chain": ", ".join(body.joint_names)}
 
 
 def load_body(body: str | Path, foot_scale: float = 1.0) -> Body:

@@ -199,6 +199,8 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
     if jobs is not None and jobs < 1:
         click.echo("pinbal: error: --jobs must be at least 1", err=True)
         sys.exit(2)
+    from pinbal.body import load_body
+
     try:
         for body in bodies:  # an example-robot-data name is reduced here, once, before the workers start
             load_body(body)
@@ -241,6 +243,7 @@ def sagittal(robot, out_path, arms, joints, fill):
     Both legs are lumped (masses and pitch inertias summed), pelvis, spine and head form the trunk,
     the arms one arm; bounds and torque limits come from the pitch joints, the foot from the sole.
     See pinbal/sagittal.py for the rules."""
+    from pinbal.body import load_body
     from pinbal.sagittal import write_sagittal
 
     out_path = out_path or Path(f"{robot}.urdf")
@@ -260,11 +263,12 @@ def sagittal(robot, out_path, arms, joints, fill):
 @cli.command()
 def bodies():
     """The built-in bodies and the example-robot-data humanoids `pinbal sagittal` reduces."""
+    from pinbal.body import describe_body, load_body
     from pinbal.sagittal import HUMANOIDS, describe
 
     click.echo(f"{'body':<16} {'joints':>6} {'mass (kg)':>10} {'height (m)':>10}  sagittal chain")
     for name in BUILT_IN_BODIES + HUMANOIDS:
-        row = describe(name)
+        row = describe_body(load_body(name)) if name in BUILT_IN_BODIES else describe(name)
         click.echo(f"{name:<16} {row['joints']:>6} {row['mass']:>10.2f} {row['height']:>10.2f}  {row['chain']}")
 
 

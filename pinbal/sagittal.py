@@ -37,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.errors import InputError
+from pinbal.urdf_check import conforming_urdf
 
 HUMANOIDS = ("human", "talos", "g1", "romeo", "icub", "simple_humanoid")  # the ones `pinbal bodies` lists
 SAGITTAL_JOINTS = ("ankle", "knee", "hip", "shoulder")
@@ -428,17 +429,18 @@ def _g(value: float) -> str:
 # ---------------------------------------------------------------- files and the cache
 def write_sagittal(name: str, out: Path, joints=SAGITTAL_JOINTS, arms: bool = True,
                    default: bool = False) -> Reduction:
-    """Reduce ``name``, write the URDF to ``out`` (atomically) and check it loads as a pinbal body."""
-    from pinbal.body import load_body
-
+    """Reduce ``name``, write the URDF to ``out`` (atomically) and check it: pinbal's URDF checks
+    (``conforming_urdf``, as ``load_body`` runs them) and Pinocchio's parse of the result."""
     reduction = reduce_robot(name, joints, arms, default)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(f".{out.stem}.{os.getpid()}.partial.urdf")
     partial.write_text(urdf_text(reduction))
     try:
-        load_body(partial)
-    except InputError:
+        model = pin.buildModelFromXML(conforming_urdf(partial).xml)
+        if model.nq != len(reduction.joints):
+            raise InputError(f"{name}: the reduced chain has {model.nq} joints, not {len(reduction.joints)}")
+    except (InputError, RuntimeError, ValueError):
         partial.unlink(missing_ok=True)
         raise
     os.replace(partial, out)
@@ -464,16 +466,8 @@ def cached_urdf(name: str) -> Path:
 
 
 def describe(name: str) -> dict:
-    """``pinbal bodies``' row: joints, mass, height (m, sole to top), and the sagittal chain."""
-    from pinbal.body import BUILT_IN_BODIES, load_body
-
-    if name in BUILT_IN_BODIES:
-        body = load_body(name)
-        data = body.model.createData()
-        pin.framesForwardKinematics(body.model, data, pin.neutral(body.model))
-        top = max(frame.translation[2] for frame in data.oMf)
-        return {"joints": body.nq, "mass": body.total_mass, "height": top + _foot_thickness(body),
-                "chain": ", ".join(body.joint_names)}
+    """``pinbal bodies``' row of a humanoid: joints, mass, height (m, sole to top), and the
+    sagittal chain (``pinbal.body.describe_body`` gives a pinbal body's)."""
     robot = load_robot(name)
     model = robot.model
     try:
@@ -491,10 +485,3 @@ def describe(name: str) -> dict:
         chain, height = f"not reducible: {error}", float("nan")
     return {"joints": model.nv - 6 if model.joints[1].shortname() == "JointModelFreeFlyer" else model.nv,
             "mass": float(sum(i.mass for i in model.inertias)), "height": height, "chain": chain}
-
-
-def _foot_thickness(body) -> float:
-    from lxml import etree
-
-    box = etree.parse(str(body.urdf_path)).find("link[@name='foot']/collision/geometry/box")
-    return float(box.get("size").split()[2])

@@ -12,6 +12,7 @@ from pinbal.body import load_body
 from pinbal.errors import InputError
 from pinbal.run import run_push
 from pinbal.sagittal import full_configuration, reduce_robot, write_sagittal
+from pinbal.settings import BalanceSettings
 
 # the full models' pitch joints, by name (left, right): the reduction must find them by itself
 PITCH_JOINTS = {
@@ -112,7 +113,7 @@ def test_upright_is_balanced_and_limits_come_from_both_sides(reduced):
     data = body.model.createData()
     assert np.abs(pin.computeGeneralizedGravity(body.model, data, np.zeros(body.nq))).max() < 1e-8
     # talos' knee: effort 300 N m a side, limits [0, 2.618] (shifted by the stance, widened to hold 0)
-    knee = body.joint_index("knee")
+    knee = body.joint_names.index("knee")
     assert body.tau_limit[knee] == pytest.approx(600.0)
     assert body.q_upper[knee] == pytest.approx(2.618 - reduction.stance["knee"])
     assert body.q_lower[knee] <= 0.0 <= body.q_upper[knee]
@@ -138,8 +139,8 @@ def test_written_urdf_round_trips_through_yourdfpy(reduced, tmp_path):
 def test_lqr_and_optimum_balance_a_small_push(reduced, name):
     _, body = reduced(name)
     for push in (5.0, -5.0):
-        assert run_push(body, push, "lqr", horizon=2.0).summary["falls"] is False
-    assert run_push(body, 5.0, "ddp", horizon=1.0).summary["falls"] is False
+        assert run_push(body, push, "lqr", BalanceSettings(horizon=2.0)).summary.falls is False
+    assert run_push(body, 5.0, "ddp", BalanceSettings(horizon=1.0)).summary.falls is False
 
 
 def test_missing_data_is_named_and_default_fills_it():
