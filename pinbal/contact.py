@@ -1,0 +1,141 @@
+"""The foot as a real support: the ground wrench on a flat foot and its contact limits.
+
+The foot is the root link, held still by the ground. Planar, in the world frame of the foot (x
+forward, z up), the ground's wrench on the foot about the ankle p is w = (Fx, Fz, My): the rate of
+the whole chain's momentum less gravity (the foot is massless in pinbal's bodies),
+
+    F = hdot_lin - m g_vec          (Fx = m c''x,  Fz = m (c''z + g))
+    M_p = hdot_ang,G + (c - p) x F   (the angular momentum rate about the fixed ankle, less gravity's moment)
+
+with h_G Pinocchio's centroidal momentum. hdot is affine in the joint accelerations a, which are
+affine in tau (a = M^-1 (tau - n(q, v))): w = A(q, v) tau + b(q, v).
+
+Centre of pressure: the ground wrench is a pure force at the point (x_cop, -h) of the sole, h
+below the ankle, so M_p,y = (r x F)_y = -h Fx - x_cop Fz, i.e. x_cop = -(My + h Fx) / Fz, measured
+forward from the ankle. The limits, each linear in w (the CoP multiplied by Fz > 0):
+
+    heel <= x_cop <= toe:    -My - h Fx - toe Fz <= 0   and   My + h Fx + heel Fz <= 0   ("tips")
+    Fz >= Fz_min:            -Fz <= -Fz_min                                               ("lifts")
+    |Fx| <= mu Fz:           Fx - mu Fz <= 0   and   -Fx - mu Fz <= 0                     ("slips")
+
+so G w <= g0 and, on the controls, C(x) tau <= d(x) with C = G A, d = g0 - G b. The state
+derivative of the constraint value G w(x, tau) - g0 at fixed tau is G dw/dx, with
+dw/dx = dw/dx|_a + dw/da da/dx (``computeCentroidalDynamicsDerivatives``, ``computeABADerivatives``).
+
+With a massless foot and the ankle about 0 -1 0, My = -tau_ankle exactly: the CoP limit at rest and
+zero acceleration (Fz = m g, Fx = 0) is |tau_ankle| <= m g x (toe or heel), the paper's 70 N m.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+
+from pinbal.body import Body
+
+DEFAULT_FRICTION = 0.8
+DEFAULT_FZ_MIN = 0.0  # N
+_PLANAR = (0, 2, 4)  # Fx, Fz, My in Pinocchio's (linear, angular) 6-vectors
+REASONS = ("tips", "tips", "lifts", "slips", "slips")  # of the rows of G w <= g0
+
+
+@dataclass(frozen=True)
+class Sole:
+    """The foot's sole: heel and toe x from the ankle (m, heel < toe), and its depth h below it."""
+
+    heel: float
+    toe: float
+    height: float
+
+
+def sole_of(body: Body) -> Sole:
+    """The bottom face of the foot's box collision, heel and toe scaled by the body's foot scale."""
+    robot = yourdfpy.URDF.load(str(body.urdf_path), build_scene_graph=False, load_meshes=False,
+                               build_collision_scene_graph=False, load_collision_meshes=False)
+    box = next(c for c in robot.link_map["foot"].collisions if c.geometry is not None and c.geometry.box is not None)
+    origin = np.eye(4) if box.origin is None else np.asarray(box.origin)
+    ankle = body.model.jointPlacements[1].translation
+    centre, (length, _, depth) = origin[:3, 3] - ankle, box.geometry.box.size
+    scale = body.foot_scale
+    return Sole(heel=scale * (centre[0] - 0.5 * length), toe=scale * (centre[0] + 0.5 * length),
+                height=-(centre[2] - 0.5 * depth))
+
+
+class Contact:
+    """The ground wrench w = (Fx, Fz, My) of one body and its contact limits G w <= g0."""
+
+    def __init__(self, body: Body, friction: float = DEFAULT_FRICTION, fz_min: float = DEFAULT_FZ_MIN):
+        if not (np.isfinite(friction) and friction >= 0.0):
+            raise ValueError(f"friction coefficient {friction} must be finite and non-negative")
+        self.body, self.friction, self.fz_min = body, float(friction), float(fz_min)
+        self.sole = sole_of(body)
+        self.n = body.nq
+        self._model, self._data = body.model, body.model.createData()
+        self._ankle = np.array(body.model.jointPlacements[1].translation)
+        s, mu = self.sole, self.friction
+        self.G = np.array([[-s.height, -s.toe, -1.0], [s.height, s.heel, 1.0], [0.0, -1.0, 0.0],
+                           [1.0, -mu, 0.0], [-1.0, -mu, 0.0]])
+        self.g0 = np.array([0.0, 0.0, -self.fz_min, 0.0, 0.0])
+
+    def _at(self, q, v, a):
+        """w(q, v, a) and its partial derivatives in q, v and a (3, n each)."""
+        model, data = self._model, self._data
+        n = self.n
+        _, dhdot_dq, dhdot_dv, dhdot_da = (np.asarray(m).reshape(6, n) for m in
+                                           pin.computeCentroidalDynamicsDerivatives(model, data, q, v, a))
+        force = data.dhg.linear - data.mass[0] * model.gravity.linear
+        arm = data.com[0] - self._ankle
+        wrench = np.concatenate((force, data.dhg.angular + np.cross(arm, force)))
+        com_jacobian = np.asarray(pin.jacobianCenterOfMass(model, data, q, False)).reshape(3, n)
+
+        def about_ankle(d_hdot, d_arm=None):  # d/dz of (F, hdot_ang + (c - p) x F)
+            d_force = d_hdot[:3]
+            d_moment = d_hdot[3:] + np.cross(arm, d_force.T).T
+            if d_arm is not None:
+                d_moment = d_moment + np.cross(d_arm.T, force).T
+            return np.vstack((d_force, d_moment))[_PLANAR, :]
+
+        return (wrench[list(_PLANAR)], about_ankle(dhdot_dq, com_jacobian), about_ankle(dhdot_dv),
+                about_ankle(dhdot_da))
+
+    def wrench(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """w = (Fx, Fz, My) (N, N, N m) at the joint torques tau."""
+        return self._at(q, v, pin.aba(self._model, self._data, q, v, tau))[0]
+
+    def linear_form(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(A, b) with w = A tau + b at this (q, v): A = dw/da M^-1, b = w(tau = 0)."""
+        n = self.n
+        minv = np.asarray(pin.computeMinverse(self._model, self._data, q)).reshape(n, n)
+        minv = np.triu(minv) + np.triu(minv, 1).T
+        b, _, _, dw_da = self._at(q, v, pin.aba(self._model, self._data, q, v, np.zeros(n)))
+        return dw_da @ minv, b
+
+    def wrench_jacobian(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """dw/dx (3, 2n) at fixed tau, x = (q, v)."""
+        n = self.n
+        da_dq, da_dv, _ = (np.array(m).reshape(n, n) for m in pin.computeABADerivatives(self._model, self._data, q, v, tau))
+        a = pin.aba(self._model, self._data, q, v, tau)
+        _, dw_dq, dw_dv, dw_da = self._at(q, v, a)
+        return np.hstack((dw_dq + dw_da @ da_dq, dw_dv + dw_da @ da_dv))
+
+    def constraint(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(C, d): the contact limits C tau <= d at the state x = (q, v)."""
+        A, b = self.linear_form(x[: self.n], x[self.n :])
+        return self.G @ A, self.g0 - self.G @ b
+
+    def constraint_jacobian(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """d/dx (C(x) tau - d(x)) = G dw/dx (5, 2n), at fixed tau."""
+        return self.G @ self.wrench_jacobian(x[: self.n], x[self.n :], tau)
+
+    def centre_of_pressure(self, wrench: np.ndarray) -> float:
+        """x_cop = -(My + h Fx) / Fz, m forward of the ankle (nan when Fz <= 0)."""
+        fx, fz, my = wrench
+        return float(-(my + self.sole.height * fx) / fz) if fz > 0.0 else float("nan")
+
+    def broken(self, wrench: np.ndarray, tolerance: float = 1e-9) -> list[str]:
+        """The limits the wrench breaks ("tips", "lifts", "slips"), none when it is feasible."""
+        excess = self.G @ wrench - self.g0
+        scale = tolerance * (1.0 + np.abs(wrench).max())
+        return sorted({reason for reason, e in zip(REASONS, excess) if e > scale})
