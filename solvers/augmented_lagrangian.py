@@ -57,6 +57,8 @@ class _Augmented:
         self.problem, self.multipliers, self.penalty = problem, multipliers, penalty
         self.x0, self.horizon = problem.x0, problem.horizon
         self.u_lower, self.u_upper = problem.u_lower, problem.u_upper
+        if hasattr(problem, "control_constraint"):  # general control constraints (``boxddp``), kept as they are
+            self.control_constraint = problem.control_constraint
 
     def step(self, x, u):
         return self.problem.step(x, u)
@@ -84,7 +86,8 @@ class _Augmented:
             cross = np.einsum("kmu,km,kmx->kux", cu, active[:-1], cx[:-1])
             lux = cross if lux is None else lux + cross
         return Derivatives(fx=d.fx, fu=d.fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=lux,
-                           terminal_lx=d.terminal_lx + grad_x[-1], terminal_lxx=d.terminal_lxx + hess_x[-1])
+                           terminal_lx=d.terminal_lx + grad_x[-1], terminal_lxx=d.terminal_lxx + hess_x[-1],
+                           control_constraints=d.control_constraints)
 
 
 def violation(problem: Problem, xs: np.ndarray, us: np.ndarray) -> float:

@@ -38,6 +38,12 @@ the actual rise is at most ASCENT_RATIO times the expected one (or below the tol
 converged, when the trajectory has no gaps and the expected reduction of a full step falls below
 the tolerance.
 
+General linear control constraints C_i(x_i) u_i <= d_i(x_i), declared by the problem (its
+derivatives' ``control_constraints``: C_i, d_i and the state derivative Cx_i of C_i u_i - d_i; and
+``control_constraint(x)`` -> (C, d) at one state), take the backward pass knot by knot through
+proxsuite's QP with general inequalities (``_backward_general``), and the forward pass projects
+each trial control onto them and the box (the same QP: the constrained analogue of the clip).
+
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve, stops the solve and returns a Solution with ``converged=False`` and the reason
 (the last accepted, finite iterate; for a non-finite initial trajectory, that trajectory with cost inf).
@@ -51,7 +57,8 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
-from pinbal.solvers.qp import cholesky, cholesky_solve, kkt_point, solve_box_qp_proxsuite
+from pinbal.solvers.qp import (cholesky, cholesky_solve, constrained_gain, kkt_point, project,
+                               solve_box_qp_proxsuite, solve_general_qp)
 
 ACCEPT_RATIO = 0.1
 ASCENT_RATIO = 2.0  # while gaps are open: accepted rise of the cost over an expected rise
@@ -72,6 +79,8 @@ class Derivatives:
     lux: np.ndarray | None  # (N, nu, nx) or None for zero
     terminal_lx: np.ndarray  # (nx,)
     terminal_lxx: np.ndarray  # (nx, nx)
+    # general linear control constraints, linearised: C_i (u_i + du) + Cx_i dx <= d_i (``_backward_general``)
+    control_constraints: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # C (N, m, nu), d (N, m), Cx (N, m, nx)
 
 
 class Problem(Protocol):
@@ -130,6 +139,7 @@ def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
         if guess.K is not None:
             u = u + guess.K[i] @ (xs[i] - guess.xs[i])
         _clip_into(u, problem.u_lower, problem.u_upper, us[i])
+        us[i] = _feasible(problem, xs[i], us[i])
         xs[i + 1] = problem.step(xs[i], us[i])
     return xs, us
 
@@ -142,6 +152,7 @@ def _start(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray, np.n
     us = np.clip(guess.us, problem.u_lower, problem.u_upper)
     xs = np.array(guess.xs, dtype=float)
     xs[0] = problem.x0
+    us = np.array([_feasible(problem, x, u) for x, u in zip(xs[:-1], us)])
     gaps = np.array([problem.step(x, u) for x, u in zip(xs[:-1], us)]) - xs[1:]
     return xs, us, gaps
 
@@ -290,7 +301,10 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
 
 def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray, mu: float, k_warm: np.ndarray):
     """``_backward_knots`` over all knots, with proxsuite (``solve_box_qp_proxsuite``) at the knots
-    where the active-set guess fails its KKT check."""
+    where the active-set guess fails its KKT check; ``_backward_general`` for problems with general
+    control constraints."""
+    if d.control_constraints is not None:
+        return _backward_general(problem, d, us, gaps, mu, k_warm)
     n_steps, nx = d.lx.shape
     nu = d.lu.shape[1]
     k = np.zeros((n_steps, nu))
@@ -314,6 +328,62 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray
         k[knot], clamped, fixed = box.k, box.clamped, True
 
 
+def _q_terms(d: Derivatives, i: int, vx: np.ndarray, vxx: np.ndarray, gap: np.ndarray, lux: np.ndarray):
+    """Qx, Qu, Qxx, Quu, Qux of knot i (the module docstring) from V_{i+1} = (vx, vxx) and its gap."""
+    fx, fu = d.fx[i], d.fu[i]
+    vx_next, vxx_fx, vxx_fu = vx + vxx @ gap, vxx @ fx, vxx @ fu
+    return (d.lx[i] + fx.T @ vx_next, d.lu[i] + fu.T @ vx_next, d.lxx[i] + fx.T @ vxx_fx,
+            d.luu[i] + fu.T @ vxx_fu, lux + fu.T @ vxx_fx)
+
+
+def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray, mu: float, k_warm):
+    """The backward pass with general control constraints C_i(u_i + k) + Cx_i dx <= d_i and the box,
+    knot by knot: k solves the knot's QP (``solve_general_qp``), and K keeps its active rows
+    E du + F dx = 0 (box rows: F = 0; general rows: E = C_a, F = Cx_a) by ``constrained_gain``. This K
+    is the QP solution's sensitivity, so that at a fixed point (k = 0, Qu = -E'nu) the value
+    gradient Vx = Qx + K'Qu = Qx + F'nu carries the constraints' multipliers: DDP's fixed point is
+    the KKT point of the whole horizon."""
+    C, bound, Cx = d.control_constraints
+    n_steps, nx = d.lx.shape
+    nu = d.lu.shape[1]
+    k, K = np.zeros((n_steps, nu)), np.zeros((n_steps, nu, nx))
+    Vx, Vxx = np.empty((n_steps + 1, nx)), np.empty((n_steps + 1, nx, nx))
+    Vx[-1], Vxx[-1] = d.terminal_lx, d.terminal_lxx
+    dv, work_u, work_ux = np.zeros(2), np.empty(nu), np.empty((nu, nx))
+    lower, upper = problem.u_lower - us, problem.u_upper - us
+    for i in range(n_steps - 1, -1, -1):
+        lux = np.zeros((nu, nx)) if d.lux is None else d.lux[i]
+        qx, qu, qxx, quu, qux = _q_terms(d, i, Vx[i + 1], Vxx[i + 1], gaps[i], lux)
+        quu_reg = quu + mu * np.eye(nu)
+        try:
+            np.linalg.cholesky(quu_reg)
+        except np.linalg.LinAlgError:
+            raise _NotPositiveDefinite from None
+        qp = solve_general_qp(quu_reg, qu, lower[i], upper[i], C[i], bound[i] - C[i] @ us[i], warm_start=k_warm[i])
+        clamped = np.flatnonzero(qp.side)
+        rows = np.vstack((np.eye(nu)[clamped], C[i][qp.active]))
+        rows_x = np.vstack((np.zeros((len(clamped), nx)), Cx[i][qp.active]))
+        k[i], K[i] = qp.k, constrained_gain(quu_reg, qux, rows, rows_x)
+        _value_update(qx, qu, qxx, quu, qux, k[i], K[i], Vx[i], Vxx[i], dv, work_u, work_ux)
+    return k, K, Vx, Vxx, dv[0], dv[1]
+
+
+def _feasible(problem: Problem, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """u itself when the problem declares no control constraints or u meets them at x, else its
+    projection onto them and the box (``pinbal.solvers.qp.project``); NaN when none exists (the
+    trial is then rejected)."""
+    constraint = getattr(problem, "control_constraint", None)
+    if constraint is None:
+        return u
+    C, bound = constraint(x)
+    if np.all(C @ u <= bound):
+        return u
+    try:
+        return project(u, problem.u_lower, problem.u_upper, C, bound)
+    except ArithmeticError:
+        return np.full_like(u, np.nan)
+
+
 def _clip_into(u, lower, upper, out):
     """out = np.clip(u, lower, upper), NaN and ties included, without np.clip's Python overhead."""
     np.minimum(upper, np.maximum(lower, u), out=out)
@@ -328,6 +398,7 @@ def _forward(problem: Problem, xs, us, gaps, k, K, alpha):
     lower, upper, step = problem.u_lower, problem.u_upper, problem.step
     for i, (u_ff, K_i, x) in enumerate(zip(feedforward, K, xs)):
         _clip_into(u_ff + K_i @ (new_xs[i] - x), lower, upper, new_us[i])
+        new_us[i] = _feasible(problem, new_xs[i], new_us[i])
         x_next = step(new_xs[i], new_us[i])
         new_xs[i + 1] = x_next if remaining is None else x_next - remaining[i]
     return new_xs, new_us

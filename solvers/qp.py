@@ -1,4 +1,5 @@
-"""The feed-forward step of box-DDP: a small box-constrained QP.
+"""The feed-forward step of box-DDP: a small box-constrained QP (and, at knots with general
+linear control constraints, ``solve_general_qp``).
 
     minimise 0.5 k' H k + g' k   subject to   lower <= k <= upper.
 
@@ -160,3 +161,107 @@ def solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start=None) -> 
         return polished
     k = np.where(at_upper, upper, np.where(at_lower, lower, k))  # exactly on the active bounds
     return BoxQPSolution(k=k, z=z, clamped=side != 0)
+
+
+class InfeasibleQP(ArithmeticError):
+    """No point satisfies the box and the general constraints."""
+
+
+@dataclass(frozen=True)
+class GeneralQPSolution:
+    """The solution of ``solve_general_qp``: KKT H k + g + z + C'y = 0 with y >= 0 on the rows."""
+
+    k: np.ndarray
+    z: np.ndarray  # box multipliers
+    y: np.ndarray  # row multipliers, y >= 0
+    side: np.ndarray  # box rows: -1 at lower, +1 at upper, 0 free
+    active: np.ndarray  # bool mask of the general rows held with equality
+
+
+def solve_general_qp(hessian, gradient, lower, upper, rows, bound, warm_start=None) -> GeneralQPSolution:
+    """minimise 0.5 k'H k + g'k subject to lower <= k <= upper and rows k <= bound (H positive
+    definite): the unconstrained minimiser when it is feasible, else proxsuite's dense QP with
+    general inequalities, its active set polished (``_polish``) when that point meets the KKT conditions."""
+    n, m = len(gradient), len(bound)
+    free_minimum = -np.linalg.solve(hessian, gradient)
+    if np.all(free_minimum >= lower) and np.all(free_minimum <= upper) and np.all(rows @ free_minimum <= bound):
+        return GeneralQPSolution(free_minimum, np.zeros(n), np.zeros(m), np.zeros(n, dtype=np.int64), np.zeros(m, dtype=bool))
+    qp = proxsuite.proxqp.dense.QP(n, 0, m, True)
+    qp.settings.eps_abs = PRECISION * max(1.0, float(np.abs(gradient).max()), float(np.abs(bound).max()))
+    qp.settings.eps_rel = 0.0
+    qp.settings.verbose = False
+    qp.settings.max_iter = 10_000
+    qp.init(hessian, gradient, None, None, rows, np.full(m, -np.inf), bound, lower, upper)
+    if warm_start is not None:
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+        qp.solve(np.clip(warm_start, lower, upper), None, None)
+    else:
+        qp.solve()
+    status = qp.results.info.status
+    if status == proxsuite.proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE:
+        raise InfeasibleQP("control constraints infeasible: no control meets them")
+    if status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
+        raise ArithmeticError(f"QP with general constraints not solved: {status}")
+    k, y, z = np.array(qp.results.x), np.array(qp.results.z[:m]), np.array(qp.results.z[m:])
+    side = np.where(z > ACTIVE_MULTIPLIER, 1, np.where(z < -ACTIVE_MULTIPLIER, -1, 0))
+    active = y > ACTIVE_MULTIPLIER
+    polished = _polish(hessian, gradient, lower, upper, rows, bound, side, active)
+    return polished if polished is not None else GeneralQPSolution(k, z, y, side, active)
+
+
+def _polish(hessian, gradient, lower, upper, rows, bound, side, active) -> GeneralQPSolution | None:
+    """The KKT point of the active set (box rows on their bounds, active rows as equalities), or
+    None when it breaks the KKT conditions (a multiplier of the wrong sign, an inactive row or a
+    free box row violated) or the active rows are dependent."""
+    n, m = len(gradient), len(bound)
+    E, e = _active_rows(side, active, rows, lower, upper, bound)
+    a = len(e)
+    kkt = np.block([[hessian, E.T], [E, np.zeros((a, a))]])
+    try:
+        solution = np.linalg.solve(kkt, np.concatenate((-gradient, e)))
+    except np.linalg.LinAlgError:
+        return None
+    k, multipliers = solution[:n], solution[n:]
+    z, y = np.zeros(n), np.zeros(m)
+    clamped = np.flatnonzero(side)
+    z[clamped] = multipliers[: len(clamped)]
+    y[active] = multipliers[len(clamped):]
+    tolerance = 1e-9 * (1.0 + np.abs(bound).max(initial=0.0) + np.abs(k).max())
+    feasible = (np.all(rows[~active] @ k <= bound[~active] + tolerance) and np.all(k >= lower - tolerance)
+                and np.all(k <= upper + tolerance))
+    signs = np.all(z * side >= 0.0) and np.all(y >= 0.0)
+    if not (feasible and signs):
+        return None
+    return GeneralQPSolution(k, z, y, side, active)
+
+
+def _active_rows(side, active, rows, lower, upper, bound):
+    """E k = e of the active set: unit rows of the clamped box rows, then the active general rows."""
+    clamped = np.flatnonzero(side)
+    unit = np.eye(len(side))[clamped]
+    E = np.vstack((unit, rows[active]))
+    e = np.concatenate((np.where(side[clamped] > 0, upper[clamped], lower[clamped]), bound[active]))
+    return E, e
+
+
+def constrained_gain(hessian, cross, rows, rows_x):
+    """The feedback gain K of du = K dx that keeps the active rows E du + F dx = 0 (``rows`` E,
+    ``rows_x`` F) and minimises 0.5 du'H du + dx'cross'du: K = -E^+ F + Z Y on the null space Z of
+    E, Y = -(Z'HZ)^-1 Z'(cross + H K_p) (the sensitivity of the QP's solution at a fixed active
+    set; E dependent: least squares and its null space)."""
+    if len(rows) == 0:
+        return -np.linalg.solve(hessian, cross)
+    _, s, vt = np.linalg.svd(rows)
+    rank = int(np.sum(s > 1e-12 * s[0]))
+    particular = -np.linalg.pinv(rows, rcond=1e-12) @ rows_x
+    null = vt[rank:].T
+    if null.shape[1] == 0:
+        return particular
+    reduced = null.T @ hessian @ null
+    return particular - null @ np.linalg.solve(reduced, null.T @ (cross + hessian @ particular))
+
+
+def project(u, lower, upper, rows, bound) -> np.ndarray:
+    """The point of {lower <= w <= upper, rows w <= bound} nearest to u (Euclidean);
+    InfeasibleQP when the set is empty."""
+    return u + solve_general_qp(np.eye(len(u)), np.zeros(len(u)), lower - u, upper - u, rows, bound - rows @ u).k

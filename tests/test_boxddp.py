@@ -7,7 +7,9 @@ from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.solvers.boxddp import STEP_SIZES, Derivatives, Guess, rollout, solve
-from pinbal.solvers.qp import solve_box_qp
+import proxsuite
+
+from pinbal.solvers.qp import InfeasibleQP, constrained_gain, solve_box_qp, solve_general_qp
 
 
 class LinearQuadratic:
@@ -233,3 +235,128 @@ def test_no_convergence_while_gaps_are_open():
     assert solution.converged and solution.gap == 0.0 and solution.iterations == 2
     np.testing.assert_array_equal(solution.k, 0.0)
     np.testing.assert_array_equal(solution.xs, rollout(problem, guess)[0])  # the rollout of zero controls
+
+
+# --- general linear control constraints C u + D x <= e ---------------------------------------
+
+@pytest.mark.parametrize("seed", range(20))
+def test_general_qp_satisfies_kkt(seed):
+    """The backward pass's QP with a box and general rows: feasible, stationary
+    (H k + g + z + C'y = 0), multipliers of the right signs and complementary."""
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(1, 6)), int(rng.integers(1, 5))
+    M = rng.normal(size=(n, n))
+    H, g = M @ M.T + 0.1 * np.eye(n), rng.normal(scale=3.0, size=n)
+    lower, upper = -rng.uniform(0.2, 2.0, n), rng.uniform(0.2, 2.0, n)
+    rows, bound = rng.normal(size=(m, n)), rng.uniform(0.0, 0.5, m)  # k = 0 is feasible
+    sol = solve_general_qp(H, g, lower, upper, rows, bound)
+    k, z, y = sol.k, sol.z, sol.y
+    assert np.all(k >= lower - 1e-10) and np.all(k <= upper + 1e-10) and np.all(rows @ k <= bound + 1e-10)
+    np.testing.assert_allclose(H @ k + g + z + rows.T @ y, 0.0, atol=1e-8)
+    assert np.all(y >= 0.0)
+    np.testing.assert_allclose(y * (rows @ k - bound), 0.0, atol=1e-8)
+    at_upper, at_lower = np.isclose(k, upper, atol=1e-8), np.isclose(k, lower, atol=1e-8)
+    assert np.all(z[at_upper] >= -1e-8) and np.all(z[at_lower] <= 1e-8)
+    np.testing.assert_allclose(z[~at_upper & ~at_lower], 0.0, atol=1e-8)
+
+
+def test_general_qp_reports_an_empty_feasible_set():
+    with pytest.raises(InfeasibleQP):
+        solve_general_qp(np.eye(2), np.zeros(2), -np.ones(2), np.ones(2), np.array([[1.0, 0.0]]), np.array([-2.0]))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_constrained_gain_is_the_sensitivity_of_the_qp_solution(seed):
+    """The QP min 0.5 du'H du + (Qu + Qux dx)'du s.t. C du <= r - F dx: its solution moves as
+    K dx for small dx (active set fixed), and K keeps the active rows: C_a K = -F_a."""
+    rng = np.random.default_rng(seed)
+    n, m, nx = 3, 2, 4
+    M = rng.normal(size=(n, n))
+    H, Qu, Qux = M @ M.T + np.eye(n), rng.normal(size=n), rng.normal(size=(n, nx))
+    rows, F = rng.normal(size=(m, n)), rng.normal(size=(m, nx))
+    free = -np.linalg.solve(H, Qu)
+    bound = rows @ free - np.array([0.5, -0.5])  # the first row cuts the free minimum
+    box = np.full(n, 1e3)
+
+    def solution(dx):
+        return solve_general_qp(H, Qu + Qux @ dx, -box, box, rows, bound - F @ dx)
+
+    at_zero = solution(np.zeros(nx))
+    assert list(at_zero.active) == [True, False]
+    K = constrained_gain(H, Qux, rows[at_zero.active], F[at_zero.active])
+    np.testing.assert_allclose(rows[at_zero.active] @ K, -F[at_zero.active], atol=1e-12)
+    eps = 1e-6
+    fd = np.array([(solution(eps * e).k - solution(-eps * e).k) / (2 * eps) for e in np.eye(nx)]).T
+    np.testing.assert_allclose(K, fd, atol=1e-6)
+
+
+class MixedConstrainedLQ(LinearQuadratic):
+    """The linear-quadratic problem with constraints C u_i + D x_i <= e at every knot (the control
+    constraints C(x) u <= d(x) = e - D x), active on part of the horizon."""
+
+    def __init__(self, rng, m=2):
+        super().__init__(rng, horizon=20)  # no box: C full rank, every state has a feasible control
+        nx, nu = self.B.shape
+        self.C, self.D = rng.normal(size=(m, nu)), 0.3 * rng.normal(size=(m, nx))
+        us_free, _, _ = riccati(self)
+        xs = [self.x0]
+        for u in us_free:
+            xs.append(self.step(xs[-1], u))
+        xs = np.array(xs)
+        slack = us_free @ self.C.T + xs[:-1] @ self.D.T
+        self.e = np.quantile(slack, 0.6, axis=0)  # 40 % of the unconstrained knots violate each row
+
+    def control_constraint(self, x):
+        return self.C, self.e - self.D @ x
+
+    def derivatives(self, xs, us):
+        d = super().derivatives(xs, us)
+        n = len(us)
+        C = np.broadcast_to(self.C, (n,) + self.C.shape)
+        constraints = (C, self.e - xs[:-1] @ self.D.T, np.broadcast_to(self.D, (n,) + self.D.shape))
+        return Derivatives(**{**d.__dict__, "control_constraints": constraints})
+
+
+def whole_horizon_qp(problem):
+    """The same problem as one dense QP in the controls U (states eliminated, x_i = Phi_i x0 +
+    Gamma_i U), by proxsuite: the controls, and the constraint rows and bounds in U."""
+    nx, nu = problem.B.shape
+    N = problem.horizon
+    Phi, Gamma = [np.eye(nx)], [np.zeros((nx, N * nu))]
+    for i in range(N):
+        Phi.append(problem.A @ Phi[-1])
+        G = problem.A @ Gamma[-1]
+        G[:, i * nu:(i + 1) * nu] += problem.B
+        Gamma.append(G)
+    H, g = np.zeros((N * nu, N * nu)), np.zeros(N * nu)
+    rows, bound = [], []
+    for i in range(N + 1):
+        weight = problem.P if i == N else problem.Q
+        H += 2 * Gamma[i].T @ weight @ Gamma[i]
+        g += 2 * Gamma[i].T @ weight @ Phi[i] @ problem.x0
+        if i < N:
+            select = np.zeros((nu, N * nu))
+            select[:, i * nu:(i + 1) * nu] = np.eye(nu)
+            H += 2 * select.T @ problem.R @ select
+            rows.append(problem.C @ select + problem.D @ Gamma[i])
+            bound.append(problem.e - problem.D @ Phi[i] @ problem.x0)
+    rows, bound = np.vstack(rows), np.concatenate(bound)
+    qp = proxsuite.proxqp.dense.QP(N * nu, 0, len(bound))
+    qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.verbose = 1e-11, 0.0, False
+    qp.settings.max_iter = 10_000
+    qp.init(H, g, None, None, rows, np.full(len(bound), -1e30), bound)
+    qp.solve()
+    assert qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+    return qp.results.x.reshape(N, nu), rows, bound
+
+
+@pytest.mark.parametrize("seed", range(4))  # seed 4: proxsuite's whole-horizon QP misses 1e-11
+def test_ddp_with_general_constraints_equals_the_whole_horizon_qp(seed):
+    problem = MixedConstrainedLQ(np.random.default_rng(seed))
+    us_star, rows, bound = whole_horizon_qp(problem)
+    assert np.sum(rows @ us_star.ravel() > bound - 1e-9) >= 3  # the constraints bind
+    solution = solve(problem, tolerance=1e-14)
+    assert solution.converged, solution.reason
+    np.testing.assert_allclose(solution.us, us_star, atol=1e-8)
+    violation = solution.us @ problem.C.T + solution.xs[:-1] @ problem.D.T - problem.e
+    assert violation.max() <= 1e-9
