@@ -11,6 +11,7 @@ import click
 import numpy as np
 
 from pinbal.body import BUILT_IN_BODIES, load_body
+from pinbal.contact import DEFAULT_FRICTION, SUPPORTS
 from pinbal.errors import InputError, Terminated
 from pinbal.problem import DEFAULT_HORIZON
 from pinbal.run import run_push, save_run, write_json
@@ -34,6 +35,11 @@ def _common_options(command):
                           "LQR value is the terminal cost; memory and time grow linearly with it)."),
         click.option("--velocity-weight", type=float, default=None,
                      help="Weight of T*|qdot|^2 in the criterion [default: 1 for four_link, else 0]."),
+        click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True,
+                     help="box: the paper's constant ankle torque bound; contact: the foot as a real support "
+                          "(centre of pressure on the sole, no lift, friction cone), the dynamic limits."),
+        click.option("--friction", type=float, default=DEFAULT_FRICTION, show_default=True,
+                     help="Friction coefficient of the foot on the ground (with --support contact)."),
         click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
                      help="Write the summary as JSON to this file ('-': standard output)."),
         click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
@@ -47,8 +53,10 @@ def _common_options(command):
 
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
-         debug=False):
+         debug=False, support="box", friction=DEFAULT_FRICTION):
     try:
+        if not (np.isfinite(friction) and friction >= 0.0):
+            raise InputError(f"friction coefficient {friction} must be finite and non-negative")
         if not 0.1 < horizon <= MAX_HORIZON:
             raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
         if velocity_weight is not None and not (np.isfinite(velocity_weight) and velocity_weight >= 0.0):
@@ -57,7 +65,7 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         body = load_body(body_name, foot_scale)
         progress = None if quiet else (lambda line: click.echo(f"  {line}", err=True))
         run = run_push(body, push, controller, progress=progress, horizon=horizon,
-                       velocity_weight=velocity_weight)
+                       velocity_weight=velocity_weight, support=support, friction=friction)
     except InputError as error:
         if debug:
             traceback.print_exc()
@@ -85,12 +93,19 @@ def _human_summary(s: dict) -> str:
     stops = (f"joint stops caught it: {', '.join(s['stops_reached'])} (impulse {s['stop_impulse']:.3f} N m s)"
              if s["stops_reached"] else "no joint stop reached")
     plan = f", plan bound violation {s['plan_violation']:.1e} rad" if "plan_violation" in s else ""
+    if "plan_contact_violation" in s:
+        plan += f", plan contact violation {s['plan_contact_violation']:.1e}"
+    contact = ""
+    if s.get("support") == "contact":
+        contact = (f"\n  contact (friction {s['friction']:g}): " + (f"fails ({s['contact_failure']}); " if s["contact_failure"] else "")
+                   + (f"peak CoP {s['cop_peak']:+.4f} m, min Fz {s['fz_min']:.1f} N, max |Fx|/Fz {s['friction_peak']:.3f}"
+                      if s["cop_peak"] is not None else "no supported step"))
     return (
         f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}: {verdict}, "
         f"{s['strategy']} strategy, cost {s['cost']:.4f}\n"
         f"  angles (rad): {angles}\n  peak torques (N m): {torques}"
         f"{'  (ankle saturated)' if s['ankle_saturated'] else ''}\n"
-        f"  closed loop: {stops}{plan}\n"
+        f"  closed loop: {stops}{plan}{contact}\n"
         f"  {s['iterations']} DDP iterations, {s['seconds']:.1f} s"
     )
 

@@ -37,6 +37,8 @@ from pinbal.body import Body
 
 DEFAULT_FRICTION = 0.8
 DEFAULT_FZ_MIN = 0.0  # N
+ANKLE_MOTOR_FACTOR = 10.0  # with the contact as the ankle's limit, its box is this many times the paper's
+SUPPORTS = ("box", "contact")
 _PLANAR = (0, 2, 4)  # Fx, Fz, My in Pinocchio's (linear, angular) 6-vectors
 REASONS = ("tips", "tips", "lifts", "slips", "slips")  # of the rows of G w <= g0
 
@@ -64,7 +66,9 @@ def sole_of(body: Body) -> Sole:
 
 
 class Contact:
-    """The ground wrench w = (Fx, Fz, My) of one body and its contact limits G w <= g0."""
+    """The ground wrench w = (Fx, Fz, My) of one body and its contact limits G w <= g0, with the
+    torque box that goes with them (``u_lower``, ``u_upper``): the body's, the ankle's widened by
+    ANKLE_MOTOR_FACTOR (the paper's ankle bound is the static CoP limit that the contact replaces)."""
 
     def __init__(self, body: Body, friction: float = DEFAULT_FRICTION, fz_min: float = DEFAULT_FZ_MIN):
         if not (np.isfinite(friction) and friction >= 0.0):
@@ -78,6 +82,9 @@ class Contact:
         self.G = np.array([[-s.height, -s.toe, -1.0], [s.height, s.heel, 1.0], [0.0, -1.0, 0.0],
                            [1.0, -mu, 0.0], [-1.0, -mu, 0.0]])
         self.g0 = np.array([0.0, 0.0, -self.fz_min, 0.0, 0.0])
+        self.u_upper = np.array(body.tau_limit, dtype=float)
+        self.u_upper[0] *= ANKLE_MOTOR_FACTOR / body.foot_scale  # the contact, not the box, bounds the ankle
+        self.u_lower = -self.u_upper
 
     def _at(self, q, v, a):
         """w(q, v, a) and its partial derivatives in q, v and a (3, n each)."""
@@ -128,6 +135,14 @@ class Contact:
     def constraint_jacobian(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """d/dx (C(x) tau - d(x)) = G dw/dx (5, 2n), at fixed tau."""
         return self.G @ self.wrench_jacobian(x[: self.n], x[self.n :], tau)
+
+    def violation(self, xs: np.ndarray, us: np.ndarray) -> float:
+        """The largest excess max(0, C(x_i) u_i - d(x_i)) over a plan's knots (N or N m)."""
+        worst = 0.0
+        for x, u in zip(xs, us):
+            C, d = self.constraint(x)
+            worst = max(worst, float(np.max(C @ u - d)))
+        return worst
 
     def centre_of_pressure(self, wrench: np.ndarray) -> float:
         """x_cop = -(My + h Fx) / Fz, m forward of the ankle (nan when Fz <= 0)."""

@@ -9,12 +9,17 @@ Constraints (``pinbal.solvers.augmented_lagrangian``), at the knots i = 1..N (x_
 
 every joint's URDF bounds, the ankle's included, tightened by BOUND_MARGIN = m so that a plan
 that meets them to the solver's tolerance (1e-7 rad) never touches the simulation's stops.
+
+Support: ``"box"`` (the paper's), the ankle torque bounded by its constant static CoP limit; or
+``"contact"``, the foot as a real support (``pinbal.contact``): the centre of pressure on the
+sole, Fz >= 0 and |Fx| <= friction Fz, as control constraints C(x) u <= d(x) of the solver.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from pinbal.body import Body
+from pinbal.contact import DEFAULT_FRICTION, SUPPORTS, Contact
 from pinbal.criterion import Criterion, default_velocity_weight
 from pinbal.dynamics import TIME_STEP, Dynamics
 from pinbal.lqr import upright_lqr
@@ -38,9 +43,13 @@ class BalanceProblem:
         torque_weight: float = 0.002,
         dt: float = TIME_STEP,
         start: np.ndarray | None = None,
+        support: str = "box",
+        friction: float = DEFAULT_FRICTION,
     ):
         """``start``: a start state other than the upright body just after ``push`` (a library's
-        random start near the push grid)."""
+        random start near the push grid); ``support`` and ``friction``: the module docstring."""
+        if support not in SUPPORTS:
+            raise ValueError(f"support must be one of {', '.join(SUPPORTS)}, not {support!r}")
         if velocity_weight is None:
             velocity_weight = default_velocity_weight(body.name)
         self.body = body
@@ -52,8 +61,10 @@ class BalanceProblem:
         self.lqr = upright_lqr(self.dynamics, self.criterion)
         self.x0 = pushed_state(body, push) if start is None else np.array(start, dtype=float)
         self.horizon = int(round(horizon / dt))
-        self.u_lower = -body.tau_limit
-        self.u_upper = body.tau_limit
+        self.support = support
+        self.contact = Contact(body, friction) if support == "contact" else None
+        self.u_lower = -body.tau_limit if self.contact is None else self.contact.u_lower
+        self.u_upper = body.tau_limit if self.contact is None else self.contact.u_upper
         self.q_lower = body.q_lower + BOUND_MARGIN
         self.q_upper = body.q_upper - BOUND_MARGIN
 
@@ -74,7 +85,22 @@ class BalanceProblem:
         return Derivatives(
             fx=fx, fu=fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=None,
             terminal_lx=2.0 * P @ xs[-1], terminal_lxx=2.0 * P,
+            control_constraints=None if self.contact is None else self._contact_linearised(xs, us),
         )
+
+    def _contact_linearised(self, xs: np.ndarray, us: np.ndarray):
+        """(C, d, Cx) of the contact limits at the knots (``pinbal.solvers.boxddp.Derivatives``)."""
+        rows = [self.contact.constraint(x) for x in xs[:-1]]
+        C, d = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        Cx = np.array([self.contact.constraint_jacobian(x, u) for x, u in zip(xs[:-1], us)])
+        return C, d, Cx
+
+    @property
+    def control_constraint(self):
+        """C(x) u <= d(x) at one state, for the solver's forward pass (only with the contact)."""
+        if self.contact is None:
+            raise AttributeError("control_constraint: the box support has no control constraints")
+        return self.contact.constraint
 
     def constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
         """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf)."""

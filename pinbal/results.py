@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pinbal.problem import BalanceProblem
-from pinbal.simulate import Controller, Simulation, simulate
+from pinbal.simulate import Controller, Simulation, contact_extremes, simulate
 from pinbal.strategy import strategy_of
 
 FIRST_MOTION = 0.01  # rad
@@ -17,6 +17,9 @@ def summarise(problem: BalanceProblem, controller: str, sim: Simulation, extra: 
     (``pinbal.simulate.falls`` alone would call NaN upright). ``stop_impulse`` (N m s) and
     ``stops_reached`` say whether the body's stops caught the controller."""
     body = problem.body
+    contact = problem.contact
+    if contact is not None:  # the foot as a real support: its extremes over the closed loop
+        extra = {"support": "contact", "friction": contact.friction, **contact_extremes(contact, sim), **extra}
     return {
         "body": body.source, "push": float(problem.push), "foot_scale": body.foot_scale,
         "controller": controller, "cost": problem.cost(sim.xs, sim.us),
@@ -36,7 +39,8 @@ def without_stops(problem: BalanceProblem, law: Controller, sim: Simulation) -> 
     falls on the model without stops (then the stop saved it); nothing when no stop engaged."""
     if not sim.stops_reached:
         return {}
-    free = simulate(problem.dynamics, problem.x0, law, problem.horizon, stops=False)
+    free = simulate(problem.dynamics, problem.x0, law, problem.horizon, stops=False,
+                    contact=problem.contact)
     return {"falls_without_stops": bool(free.falls or not np.all(np.isfinite(free.xs)))}
 
 

@@ -50,13 +50,15 @@ def run_push(
         extra = {"seed": optimum.seed, "solves": optimum.solves, "converged": solution.converged,
                  "solver_reason": solution.reason, "optimized_cost": solution.cost,
                  "plan_violation": violation(problem, solution.xs, solution.us)}
+        if problem.contact is not None:
+            extra["plan_contact_violation"] = problem.contact.violation(solution.xs, solution.us)
     elif controller == "lqr":
         problem = BalanceProblem(body, push, **problem_options)
         gains = np.broadcast_to(-problem.lqr.gain, (problem.horizon, body.nq, 2 * body.nq))
         iterations, law, extra = 0, linear_controller(problem.lqr.gain), {}
     else:
         raise ValueError(f"controller must be one of {CONTROLLERS}")
-    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
+    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon, contact=problem.contact)
     extra.update(iterations=int(iterations), seconds=time.perf_counter() - started)
     summary = summarise(problem, controller, sim, extra)
     summary.update(without_stops(problem, law, sim))

@@ -13,6 +13,13 @@ at rest on the ankle limit (it lies where it fell; the model has no ground to st
 leaves its limits at some step, or at the end of the horizon some joint is more than
 FALL_TOLERANCE from upright. A balanced body is back near upright.
 "Saturated": the ankle torque reaches its limit (to 0.1 %) at some step.
+
+With the foot as a real support (``contact``, ``pinbal.contact``), each step's commanded torque
+(clipped to the box) is projected onto the torques whose ground wrench keeps the contact (the
+solver's QP, ``pinbal.solvers.qp.project``). A state where no such torque exists is a fall, and
+the simulation stops there (the model no longer holds), its ``contact_failure`` naming why: the
+foot lifts (Fz >= Fz_min cannot hold), slips (|Fx| <= mu Fz) or tips (the CoP leaves the sole).
+The ground wrench applied at each step is kept (``wrenches``).
 """
 from __future__ import annotations
 
@@ -22,7 +29,9 @@ from typing import Callable
 import numpy as np
 
 from pinbal.body import Body
+from pinbal.contact import REASONS, Contact
 from pinbal.dynamics import Dynamics
+from pinbal.solvers.qp import InfeasibleQP, project
 
 FALL_TOLERANCE = 0.1  # rad
 SATURATION_FRACTION = 0.999
@@ -39,6 +48,8 @@ class Simulation:
     ankle_saturated: bool
     impulses: np.ndarray  # (N, n), the stops' impulses at each step (N m s)
     joint_names: tuple[str, ...]
+    wrenches: np.ndarray | None = None  # (N, 3) ground wrench (Fx, Fz, My) with the contact support
+    contact_failure: str | None = None  # "lifts", "slips", "tips" or "slips+tips": no feasible torque
 
     @property
     def stop_impulse(self) -> float:
@@ -75,27 +86,71 @@ def ankle_saturated(body: Body, us: np.ndarray) -> bool:
     return bool(np.max(np.abs(us[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
 
 
-def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int, stops: bool = True) -> Simulation:
+def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int, stops: bool = True,
+             contact: Contact | None = None) -> Simulation:
     """Run u_i = clip(controller(i, x_i)) from x0 for ``steps`` steps; ``stops=False`` leaves out
-    the joint stops (the plan's model: what the closed loop would do without them)."""
+    the joint stops (the plan's model: what the closed loop would do without them); ``contact``:
+    the foot as a real support (the module docstring)."""
     body, n = dynamics.body, dynamics.n
+    lower, upper = (-body.tau_limit, body.tau_limit) if contact is None else (contact.u_lower, contact.u_upper)
     xs = np.empty((steps + 1, 2 * n))
-    us = np.empty((steps, n))
+    us = np.zeros((steps, n))
     impulses = np.zeros((steps, n))
+    wrenches = None if contact is None else np.full((steps, 3), np.nan)
+    failure = None
     xs[0] = x0
     for i in range(steps):
         if tipped(body, xs[i]):  # fallen: it lies there, unactuated
             xs[i:] = np.concatenate((xs[i, :n], np.zeros(n)))
             xs[i:, 0] = np.clip(xs[i, 0], body.q_lower[0], body.q_upper[0])
-            us[i:] = 0.0
             break
-        us[i] = np.clip(controller(i, xs[i]), -body.tau_limit, body.tau_limit)
+        us[i] = np.clip(controller(i, xs[i]), lower, upper)
+        if contact is not None:
+            us[i], failure = supported_torque(contact, xs[i], us[i])
+            if failure is not None:  # the foot leaves its support: the model ends here
+                xs[i + 1:] = xs[i]
+                break
+            wrenches[i] = contact.wrench(xs[i, :n], xs[i, n:], us[i])
         if stops:
             xs[i + 1], impulses[i] = dynamics.physical_step(xs[i], us[i])
         else:
             xs[i + 1] = dynamics.step(xs[i], us[i])
     t = dynamics.dt * np.arange(steps + 1)
-    return Simulation(t, xs, us, falls(body, xs), ankle_saturated(body, us), impulses, body.joint_names)
+    return Simulation(t, xs, us, falls(body, xs) or failure is not None, ankle_saturated(body, us), impulses,
+                      body.joint_names, wrenches, failure)
+
+
+def supported_torque(contact: Contact, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, str | None]:
+    """The torque nearest to u (in the box) that keeps the contact at x, and None; or u and the
+    reason when none exists, the first of: "lifts" (no torque gives Fz >= Fz_min), "slips" (none
+    also keeps |Fx| <= mu Fz), "tips" (none also keeps the CoP on the sole), "slips+tips"."""
+    C, d = contact.constraint(x)
+    if np.all(C @ u <= d):
+        return u, None
+    try:
+        return project(u, contact.u_lower, contact.u_upper, C, d), None
+    except InfeasibleQP:
+        pass
+    reasons = np.array(REASONS)
+    for reason in ("lifts", "slips", "tips"):
+        rows = (reasons == "lifts") | (reasons == reason)
+        try:
+            project(u, contact.u_lower, contact.u_upper, C[rows], d[rows])
+        except InfeasibleQP:
+            return u, reason
+    return u, "slips+tips"
+
+
+def contact_extremes(contact: Contact, sim: Simulation) -> dict:
+    """Over the closed loop: the centre of pressure farthest from the ankle (m, signed), the
+    smallest Fz (N) and the largest |Fx| / Fz; and the contact failure, if any."""
+    applied = sim.wrenches[np.all(np.isfinite(sim.wrenches), axis=1)]
+    if len(applied) == 0:
+        return {"cop_peak": None, "fz_min": None, "friction_peak": None, "contact_failure": sim.contact_failure}
+    cop = np.array([contact.centre_of_pressure(w) for w in applied])
+    return {"cop_peak": float(cop[np.nanargmax(np.abs(cop))]), "fz_min": float(applied[:, 1].min()),
+            "friction_peak": float(np.max(np.abs(applied[:, 0]) / applied[:, 1])),
+            "contact_failure": sim.contact_failure}
 
 
 def feedback_controller(xs: np.ndarray, us: np.ndarray, K: np.ndarray) -> Controller:

@@ -1,0 +1,102 @@
+"""The foot as a real support in the problem, the simulation and the command line: plans keep
+the contact, the simulation projects commanded torques onto it, a state without a supported
+torque is a fall with its reason, bad options are one line."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pinbal.body import load_body
+from pinbal.optimize import lqr_guess
+from pinbal.problem import BalanceProblem
+from pinbal.simulate import linear_controller, simulate, supported_torque
+from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
+
+
+def _keeps_contact(contact, x, u, tolerance=1e-9):
+    """The wrench (checked against RNEA in test_contact) within the limits, each written out."""
+    n = contact.n
+    fx, fz, my = contact.wrench(x[:n], x[n:], u)
+    cop = -(my + contact.sole.height * fx) / fz
+    s = contact.sole
+    return (fz >= contact.fz_min - tolerance and abs(fx) <= contact.friction * fz + tolerance
+            and s.heel - tolerance <= cop <= s.toe + tolerance)
+
+
+def test_the_box_support_is_the_default_and_declares_no_control_constraints():
+    problem = BalanceProblem(load_body("two_link"), 10.0)
+    assert problem.contact is None and not hasattr(problem, "control_constraint")
+    np.testing.assert_array_equal(problem.u_upper, [70.0, 500.0])
+    with pytest.raises(ValueError, match="support"):
+        BalanceProblem(load_body("two_link"), 10.0, support="sticky")
+
+
+def test_a_contact_plan_keeps_every_contact_limit_and_reaches_the_toe():
+    problem = BalanceProblem(load_body("two_link"), 10.0, support="contact")
+    solution = solve_constrained(problem, lqr_guess(problem), max_iterations=200)
+    assert solution.converged, solution.reason
+    assert violation(problem, solution.xs, solution.us) <= 1e-7
+    contact_violation = problem.contact.violation(solution.xs, solution.us)
+    print(f"plan contact violation {contact_violation:.2e}")
+    assert contact_violation <= 1e-8
+    assert all(_keeps_contact(problem.contact, x, u, 1e-8) for x, u in zip(solution.xs, solution.us))
+    cops = [problem.contact.centre_of_pressure(problem.contact.wrench(x[:2], x[2:], u))
+            for x, u in zip(solution.xs, solution.us)]
+    assert max(cops) == pytest.approx(0.1, abs=1e-8)  # the CoP limit binds at the toe
+    assert np.abs(solution.us[:, 0]).max() < 68.67  # below the static m g x toe: the dynamic limit
+
+
+def test_the_simulation_projects_the_lqr_torques_onto_the_contact():
+    problem = BalanceProblem(load_body("two_link"), 15.0, support="contact")
+    gain = problem.lqr.gain
+    sim = simulate(problem.dynamics, problem.x0, linear_controller(gain), 60, contact=problem.contact)
+    assert sim.contact_failure is None
+    commanded = -problem.x0 @ gain.T
+    assert not _keeps_contact(problem.contact, problem.x0, commanded)  # the LQR asks for too much
+    for x, u in zip(sim.xs[:-1], sim.us):
+        assert _keeps_contact(problem.contact, x, u)
+    # the first applied torque is the nearest supported one: u_cmd - u = C_active' y, y >= 0
+    C, d = problem.contact.constraint(problem.x0)
+    active = C @ sim.us[0] - d > -1e-7
+    assert active.any()
+    y = np.linalg.lstsq(C[active].T, commanded - sim.us[0], rcond=None)[0]
+    np.testing.assert_allclose(C[active].T @ y, commanded - sim.us[0], atol=1e-6)
+    assert np.all(y >= -1e-9)
+
+
+def test_a_state_without_a_supported_torque_is_a_fall_that_says_why():
+    body = load_body("one_link")
+    problem = BalanceProblem(body, 0.0, support="contact")
+    spinning = np.array([0.0, -4.0])  # centripetal: c''z = -w^2 L/2 < -g, the foot lifts whatever the torque
+    assert supported_torque(problem.contact, spinning, np.zeros(1))[1] == "lifts"
+    sim = simulate(problem.dynamics, spinning, lambda i, x: np.zeros(1), 10, contact=problem.contact)
+    assert sim.falls and sim.contact_failure == "lifts"
+    leaning = np.array([-0.3, -3.0])  # on the toe and falling: no torque keeps the CoP without slipping
+    assert supported_torque(problem.contact, leaning, np.zeros(1))[1] == "slips+tips"
+    upright = np.array([0.0, 0.0])
+    assert supported_torque(problem.contact, upright, np.zeros(1))[1] is None
+
+
+def pinbal(*args):
+    return subprocess.run([sys.executable, "-m", "pinbal.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("option", [("--friction", "-1"), ("--friction", "nan"), ("--support", "sticky")])
+def test_bad_contact_options_are_one_line_and_status_2(option):
+    result = pinbal("lqr", "--body", "one_link", "--support", "contact", *option)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pinbal: error:"), result.stderr
+
+
+def test_lqr_json_reports_the_contact_extremes(tmp_path):
+    result = pinbal("lqr", "--body", "two_link", "--push", "15", "--support", "contact", "--friction", "0.5",
+                    "--json", str(tmp_path / "s.json"), "--quiet")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["support"] == "contact" and summary["friction"] == 0.5
+    assert summary["cop_peak"] == pytest.approx(0.1, abs=1e-9)  # saturated at the toe
+    assert 0.0 < summary["fz_min"] < 70 * 9.81 and 0.0 < summary["friction_peak"] <= 0.5 + 1e-9
+    assert summary["contact_failure"] is None
