@@ -65,6 +65,8 @@ class BalanceProblem:
         self.contact = Contact(body, friction) if support == "contact" else None
         self.u_lower = -body.tau_limit if self.contact is None else self.contact.u_lower
         self.u_upper = body.tau_limit if self.contact is None else self.contact.u_upper
+        if self.contact is not None:  # C(x) u <= d(x) at one state: the solver's forward pass projects onto it
+            self.control_constraint = self.contact.constraint
         self.q_lower = body.q_lower + BOUND_MARGIN
         self.q_upper = body.q_upper - BOUND_MARGIN
 
@@ -94,13 +96,6 @@ class BalanceProblem:
         C, d = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
         Cx = np.array([self.contact.constraint_jacobian(x, u) for x, u in zip(xs[:-1], us)])
         return C, d, Cx
-
-    @property
-    def control_constraint(self):
-        """C(x) u <= d(x) at one state, for the solver's forward pass (only with the contact)."""
-        if self.contact is None:
-            raise AttributeError("control_constraint: the box support has no control constraints")
-        return self.contact.constraint
 
     def constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
         """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf)."""

@@ -134,12 +134,14 @@ def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
     xs = np.empty((n_steps + 1, len(problem.x0)))
     us = np.empty((n_steps, len(problem.u_lower)))
     xs[0] = problem.x0
+    constraint = getattr(problem, "control_constraint", None)
     for i in range(n_steps):
         u = guess.us[i]
         if guess.K is not None:
             u = u + guess.K[i] @ (xs[i] - guess.xs[i])
         _clip_into(u, problem.u_lower, problem.u_upper, us[i])
-        us[i] = _feasible(problem, xs[i], us[i])
+        if constraint is not None:
+            us[i] = _feasible(problem, constraint, xs[i], us[i])
         xs[i + 1] = problem.step(xs[i], us[i])
     return xs, us
 
@@ -152,7 +154,8 @@ def _start(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray, np.n
     us = np.clip(guess.us, problem.u_lower, problem.u_upper)
     xs = np.array(guess.xs, dtype=float)
     xs[0] = problem.x0
-    us = np.array([_feasible(problem, x, u) for x, u in zip(xs[:-1], us)])
+    constraint = getattr(problem, "control_constraint", None)
+    us = np.array([_feasible(problem, constraint, x, u) for x, u in zip(xs[:-1], us)])
     gaps = np.array([problem.step(x, u) for x, u in zip(xs[:-1], us)]) - xs[1:]
     return xs, us, gaps
 
@@ -368,11 +371,10 @@ def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np
     return k, K, Vx, Vxx, dv[0], dv[1]
 
 
-def _feasible(problem: Problem, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """u itself when the problem declares no control constraints or u meets them at x, else its
-    projection onto them and the box (``pinbal.solvers.qp.project``); NaN when none exists (the
-    trial is then rejected)."""
-    constraint = getattr(problem, "control_constraint", None)
+def _feasible(problem: Problem, constraint, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """u itself when the problem declares no control constraints (``constraint`` None) or u meets
+    them at x (C, d = constraint(x)), else its projection onto them and the box
+    (``pinbal.solvers.qp.project``); NaN when none exists (the trial is then rejected)."""
     if constraint is None:
         return u
     C, bound = constraint(x)
@@ -396,9 +398,11 @@ def _forward(problem: Problem, xs, us, gaps, k, K, alpha):
     feedforward = us + alpha * k
     remaining = (1.0 - alpha) * gaps if alpha != 1.0 else None  # x - 0 d = x
     lower, upper, step = problem.u_lower, problem.u_upper, problem.step
+    constraint = getattr(problem, "control_constraint", None)
     for i, (u_ff, K_i, x) in enumerate(zip(feedforward, K, xs)):
         _clip_into(u_ff + K_i @ (new_xs[i] - x), lower, upper, new_us[i])
-        new_us[i] = _feasible(problem, new_xs[i], new_us[i])
+        if constraint is not None:
+            new_us[i] = _feasible(problem, constraint, new_xs[i], new_us[i])
         x_next = step(new_xs[i], new_us[i])
         new_xs[i + 1] = x_next if remaining is None else x_next - remaining[i]
     return new_xs, new_us
