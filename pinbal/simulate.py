@@ -12,7 +12,8 @@ at rest on the ankle limit (it lies where it fell; the model has no ground to st
 "Falls" (one rule, used everywhere, on simulations and on optimized trajectories alike): the ankle
 leaves its limits at some step, or at the end of the horizon some joint is more than
 FALL_TOLERANCE from upright. A balanced body is back near upright.
-"Saturated": the ankle torque reaches its limit (to 0.1 %) at some step.
+"Saturated": the ankle torque reaches its limit (to 0.1 %) at some step; with the contact, the
+centre of pressure reaches the toe or the heel (to 0.1 % of the distance from the ankle).
 
 With the foot as a real support (``contact``, ``pinbal.contact``), each step's commanded torque
 (clipped to the box) is projected onto the torques whose ground wrench keeps the contact (the
@@ -86,6 +87,13 @@ def ankle_saturated(body: Body, us: np.ndarray) -> bool:
     return bool(np.max(np.abs(us[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
 
 
+def cop_saturated(contact: Contact, wrenches: np.ndarray) -> bool:
+    """The centre of pressure of some applied wrench reaches the toe or the heel (to 0.1 %)."""
+    cop = np.array([contact.centre_of_pressure(w) for w in wrenches if np.all(np.isfinite(w))])
+    sole = contact.sole
+    return bool(np.any(cop >= SATURATION_FRACTION * sole.toe) or np.any(cop <= SATURATION_FRACTION * sole.heel))
+
+
 def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int, stops: bool = True,
              contact: Contact | None = None) -> Simulation:
     """Run u_i = clip(controller(i, x_i)) from x0 for ``steps`` steps; ``stops=False`` leaves out
@@ -116,7 +124,8 @@ def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: 
         else:
             xs[i + 1] = dynamics.step(xs[i], us[i])
     t = dynamics.dt * np.arange(steps + 1)
-    return Simulation(t, xs, us, falls(body, xs) or failure is not None, ankle_saturated(body, us), impulses,
+    saturated = ankle_saturated(body, us) if contact is None else cop_saturated(contact, wrenches)
+    return Simulation(t, xs, us, falls(body, xs) or failure is not None, saturated, impulses,
                       body.joint_names, wrenches, failure)
 
 

@@ -10,10 +10,13 @@ from pinbal.contact import Contact, sole_of
 G = 9.81
 
 
-def _random_state(body, rng):
-    n = body.nq
-    q = rng.uniform(body.q_lower, body.q_upper)
-    return q, rng.normal(size=n), rng.normal(size=n) * body.tau_limit * 0.5
+def _random_cases(name, seed, count):
+    """(body, contact, q, v, tau) at ``count`` random states and torques of a built-in body."""
+    body = load_body(name)
+    contact, rng = Contact(body), np.random.default_rng(seed)
+    for _ in range(count):
+        q = rng.uniform(body.q_lower, body.q_upper)
+        yield body, contact, q, rng.normal(size=body.nq), rng.normal(size=body.nq) * body.tau_limit * 0.5
 
 
 def _root_wrench(body, q, v, tau):
@@ -29,11 +32,7 @@ def _root_wrench(body, q, v, tau):
 
 @pytest.mark.parametrize("name", BUILT_IN_BODIES)
 def test_wrench_equals_free_flyer_rnea_root_wrench(name):
-    body = load_body(name)
-    contact = Contact(body)
-    rng = np.random.default_rng(3)
-    for _ in range(10):
-        q, v, tau = _random_state(body, rng)
+    for body, contact, q, v, tau in _random_cases(name, 3, 10):
         expected = _root_wrench(body, q, v, tau)
         np.testing.assert_allclose(contact.wrench(q, v, tau), expected, rtol=0, atol=1e-9)
         A, b = contact.linear_form(q, v)
@@ -43,11 +42,7 @@ def test_wrench_equals_free_flyer_rnea_root_wrench(name):
 
 @pytest.mark.parametrize("name", BUILT_IN_BODIES)
 def test_constraint_state_derivative_matches_finite_differences(name):
-    body = load_body(name)
-    contact = Contact(body)
-    rng = np.random.default_rng(5)
-    for _ in range(3):
-        q, v, tau = _random_state(body, rng)
+    for _, contact, q, v, tau in _random_cases(name, 5, 3):
         x = np.concatenate((q, v))
 
         def value(x):

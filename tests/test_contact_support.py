@@ -100,3 +100,4 @@ def test_lqr_json_reports_the_contact_extremes(tmp_path):
     assert summary["cop_peak"] == pytest.approx(0.1, abs=1e-9)  # saturated at the toe
     assert 0.0 < summary["fz_min"] < 70 * 9.81 and 0.0 < summary["friction_peak"] <= 0.5 + 1e-9
     assert summary["contact_failure"] is None
+    assert summary["ankle_saturated"] is True and summary["tau_peak"][0] < 68.67  # the CoP saturates below 70 N m
