@@ -39,7 +39,6 @@ DEFAULT_FRICTION = 0.8
 DEFAULT_FZ_MIN = 0.0  # N
 ANKLE_MOTOR_FACTOR = 10.0  # with the contact as the ankle's limit, its box is this many times the paper's
 SUPPORTS = ("box", "contact")
-_PLANAR = (0, 2, 4)  # Fx, Fz, My in Pinocchio's (linear, angular) 6-vectors
 REASONS = ("tips", "tips", "lifts", "slips", "slips")  # of the rows of G w <= g0
 
 
@@ -87,25 +86,22 @@ class Contact:
         self.u_lower = -self.u_upper
 
     def _at(self, q, v, a):
-        """w(q, v, a) and its partial derivatives in q, v and a (3, n each)."""
-        model, data = self._model, self._data
-        n = self.n
+        """w(q, v, a) and its partial derivatives in q, v and a (3, n each). Planar: with the arm
+        r = c - p, My = hdot_ang,y + (r x F)_y = hdot_ang,y + r_z Fx - r_x Fz."""
+        model, data, n = self._model, self._data, self.n
         _, dhdot_dq, dhdot_dv, dhdot_da = (np.asarray(m).reshape(6, n) for m in
                                            pin.computeCentroidalDynamicsDerivatives(model, data, q, v, a))
-        force = data.dhg.linear - data.mass[0] * model.gravity.linear
-        arm = data.com[0] - self._ankle
-        wrench = np.concatenate((force, data.dhg.angular + np.cross(arm, force)))
+        fx, fz = data.dhg.linear[[0, 2]] - data.mass[0] * model.gravity.linear[[0, 2]]
+        rx, rz = data.com[0][[0, 2]] - self._ankle[[0, 2]]
+        wrench = np.array([fx, fz, data.dhg.angular[1] + rz * fx - rx * fz])
         com_jacobian = np.asarray(pin.jacobianCenterOfMass(model, data, q, False)).reshape(3, n)
 
-        def about_ankle(d_hdot, d_arm=None):  # d/dz of (F, hdot_ang + (c - p) x F)
-            d_force = d_hdot[:3]
-            d_moment = d_hdot[3:] + np.cross(arm, d_force.T).T
-            if d_arm is not None:
-                d_moment = d_moment + np.cross(d_arm.T, force).T
-            return np.vstack((d_force, d_moment))[_PLANAR, :]
+        def about_ankle(d_hdot):  # d(Fx, Fz, My) at a fixed arm
+            return np.vstack((d_hdot[0], d_hdot[2], d_hdot[4] + rz * d_hdot[0] - rx * d_hdot[2]))
 
-        return (wrench[list(_PLANAR)], about_ankle(dhdot_dq, com_jacobian), about_ankle(dhdot_dv),
-                about_ankle(dhdot_da))
+        dw_dq = about_ankle(dhdot_dq)
+        dw_dq[2] += com_jacobian[2] * fx - com_jacobian[0] * fz  # the arm moves with q
+        return wrench, dw_dq, about_ankle(dhdot_dv), about_ankle(dhdot_da)
 
     def wrench(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """w = (Fx, Fz, My) (N, N, N m) at the joint torques tau."""
