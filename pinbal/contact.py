@@ -85,35 +85,50 @@ class Contact:
         self.u_upper[0] *= ANKLE_MOTOR_FACTOR / body.foot_scale  # the contact, not the box, bounds the ankle
         self.u_lower = -self.u_upper
 
+    def _wrench_of_data(self):
+        """w and the arm (r_x, r_z) = c - p from the data's centroidal momentum rate (filled by the
+        Pinocchio call before). Planar: My = hdot_ang,y + (r x F)_y = hdot_ang,y + r_z Fx - r_x Fz."""
+        data, gravity = self._data, self._model.gravity.linear
+        fx, fz = data.dhg.linear[[0, 2]] - data.mass[0] * gravity[[0, 2]]
+        rx, rz = data.com[0][[0, 2]] - self._ankle[[0, 2]]
+        return np.array([fx, fz, data.dhg.angular[1] + rz * fx - rx * fz]), (rx, rz)
+
+    @staticmethod
+    def _about_ankle(d_hdot, arm):
+        """d(Fx, Fz, My) (3, n) from d(hdot) (6, n) at a fixed arm."""
+        rx, rz = arm
+        out = np.empty((3, d_hdot.shape[1]))
+        out[0], out[1] = d_hdot[0], d_hdot[2]
+        out[2] = d_hdot[4] + rz * d_hdot[0] - rx * d_hdot[2]
+        return out
+
     def _at(self, q, v, a):
-        """w(q, v, a) and its partial derivatives in q, v and a (3, n each). Planar: with the arm
-        r = c - p, My = hdot_ang,y + (r x F)_y = hdot_ang,y + r_z Fx - r_x Fz."""
+        """w(q, v, a) and its partial derivatives in q, v and a (3, n each)."""
         model, data, n = self._model, self._data, self.n
         _, dhdot_dq, dhdot_dv, dhdot_da = (np.asarray(m).reshape(6, n) for m in
                                            pin.computeCentroidalDynamicsDerivatives(model, data, q, v, a))
-        fx, fz = data.dhg.linear[[0, 2]] - data.mass[0] * model.gravity.linear[[0, 2]]
-        rx, rz = data.com[0][[0, 2]] - self._ankle[[0, 2]]
-        wrench = np.array([fx, fz, data.dhg.angular[1] + rz * fx - rx * fz])
+        wrench, arm = self._wrench_of_data()
         com_jacobian = np.asarray(pin.jacobianCenterOfMass(model, data, q, False)).reshape(3, n)
-
-        def about_ankle(d_hdot):  # d(Fx, Fz, My) at a fixed arm
-            return np.vstack((d_hdot[0], d_hdot[2], d_hdot[4] + rz * d_hdot[0] - rx * d_hdot[2]))
-
-        dw_dq = about_ankle(dhdot_dq)
-        dw_dq[2] += com_jacobian[2] * fx - com_jacobian[0] * fz  # the arm moves with q
-        return wrench, dw_dq, about_ankle(dhdot_dv), about_ankle(dhdot_da)
+        dw_dq = self._about_ankle(dhdot_dq, arm)
+        dw_dq[2] += com_jacobian[2] * wrench[0] - com_jacobian[0] * wrench[1]  # the arm moves with q
+        return wrench, dw_dq, self._about_ankle(dhdot_dv, arm), self._about_ankle(dhdot_da, arm)
 
     def wrench(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """w = (Fx, Fz, My) (N, N, N m) at the joint torques tau."""
-        return self._at(q, v, pin.aba(self._model, self._data, q, v, tau))[0]
+        a = pin.aba(self._model, self._data, q, v, tau)
+        pin.computeCentroidalMomentumTimeVariation(self._model, self._data, q, v, a)
+        return self._wrench_of_data()[0]
 
     def linear_form(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(A, b) with w = A tau + b at this (q, v): A = dw/da M^-1, b = w(tau = 0)."""
-        n = self.n
-        minv = np.asarray(pin.computeMinverse(self._model, self._data, q)).reshape(n, n)
+        """(A, b) with w = A tau + b at this (q, v): A = dw/da M^-1 (dhdot/da = A_G, the centroidal
+        momentum matrix), b = w(tau = 0)."""
+        model, data, n = self._model, self._data, self.n
+        minv = np.asarray(pin.computeMinverse(model, data, q)).reshape(n, n)
         minv = np.triu(minv) + np.triu(minv, 1).T
-        b, _, _, dw_da = self._at(q, v, pin.aba(self._model, self._data, q, v, np.zeros(n)))
-        return dw_da @ minv, b
+        momentum_matrix = np.array(pin.ccrba(model, data, q, v)).reshape(6, n)
+        pin.computeCentroidalMomentumTimeVariation(model, data, q, v, pin.aba(model, data, q, v, np.zeros(n)))
+        b, arm = self._wrench_of_data()
+        return self._about_ankle(momentum_matrix, arm) @ minv, b
 
     def wrench_jacobian(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """dw/dx (3, 2n) at fixed tau, x = (q, v)."""
