@@ -42,10 +42,13 @@ General linear control constraints C_i(x_i) u_i <= d_i(x_i), declared by the pro
 derivatives' ``control_constraints``: C_i, d_i and the state derivative Cx_i of C_i u_i - d_i; and
 ``control_constraint(x)`` -> (C, d) at one state), take the backward pass knot by knot through
 proxsuite's QP with general inequalities (``_backward_general``), and the forward pass projects
-each trial control onto them and the box (the same QP: the constrained analogue of the clip).
+each trial control onto them and the box (the same QP: the constrained analogue of the clip;
+rejecting trials that break them instead would refuse every step along an active constraint that
+is nonlinear in x, whose linearisation the trial breaks at second order).
 
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
-expected reduction, or a box QP that proxsuite does not solve, stops the solve and returns a Solution with ``converged=False`` and the reason
+expected reduction, or a box QP that proxsuite does not solve (or a knot's QP with general
+constraints: unsolved, or infeasible, no control meets them), stops the solve and returns a Solution with ``converged=False`` and the reason
 (the last accepted, finite iterate; for a non-finite initial trajectory, that trajectory with cost inf).
 A trial step whose states, controls or cost are not finite is never accepted.
 """

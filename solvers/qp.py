@@ -205,8 +205,12 @@ def solve_general_qp(hessian, gradient, lower, upper, rows, bound, warm_start=No
     k, y, z = np.array(qp.results.x), np.array(qp.results.z[:m]), np.array(qp.results.z[m:])
     side = np.where(z > ACTIVE_MULTIPLIER, 1, np.where(z < -ACTIVE_MULTIPLIER, -1, 0))
     active = y > ACTIVE_MULTIPLIER
-    polished = _polish(hessian, gradient, lower, upper, rows, bound, side, active)
-    return polished if polished is not None else GeneralQPSolution(k, z, y, side, active)
+    near = rows @ k >= bound - 1e-8 * (1.0 + np.abs(bound))  # on the boundary with a vanishing multiplier
+    for guess in (active, active | near):
+        polished = _polish(hessian, gradient, lower, upper, rows, bound, side, guess)
+        if polished is not None:
+            return polished
+    return GeneralQPSolution(k, z, y, side, active)
 
 
 def _polish(hessian, gradient, lower, upper, rows, bound, side, active) -> GeneralQPSolution | None:
@@ -226,13 +230,14 @@ def _polish(hessian, gradient, lower, upper, rows, bound, side, active) -> Gener
     clamped = np.flatnonzero(side)
     z[clamped] = multipliers[: len(clamped)]
     y[active] = multipliers[len(clamped):]
-    tolerance = 1e-9 * (1.0 + np.abs(bound).max(initial=0.0) + np.abs(k).max())
+    tolerance = 1e-12 * (1.0 + np.abs(bound).max(initial=0.0) + np.abs(k).max())  # rounding only
     feasible = (np.all(rows[~active] @ k <= bound[~active] + tolerance) and np.all(k >= lower - tolerance)
                 and np.all(k <= upper + tolerance))
-    signs = np.all(z * side >= 0.0) and np.all(y >= 0.0)
+    vanishing = 1e-12 * (1.0 + np.abs(gradient).max())  # a multiplier that is zero but for rounding
+    signs = np.all(z * side >= -vanishing) and np.all(y >= -vanishing)
     if not (feasible and signs):
         return None
-    return GeneralQPSolution(k, z, y, side, active)
+    return GeneralQPSolution(k, np.where(z * side > 0.0, z, 0.0), np.maximum(y, 0.0), side, active)
 
 
 def _active_rows(side, active, rows, lower, upper, bound):
