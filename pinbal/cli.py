@@ -152,7 +152,11 @@ cli.add_command(replay)
                    "Claims on the others are reported as not measured.")
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: all cores].")
 @click.option("--no-figures", is_flag=True, help="Skip the matplotlib figures.")
-def reproduce(out_dir, quick, bodies, jobs, no_figures):
+@click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True,
+              help="box: the paper's ankle torque bound; contact: the foot as a real support (cached apart).")
+@click.option("--friction", type=float, default=DEFAULT_FRICTION, show_default=True,
+              help="Friction coefficient of the foot on the ground (with --support contact).")
+def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
     Measured on 2 cores: the full run 11 to 20 minutes, --body one_link about 1.
@@ -164,9 +168,13 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
     if jobs is not None and jobs < 1:
         click.echo("pinbal: error: --jobs must be at least 1", err=True)
         sys.exit(2)
+    if not (np.isfinite(friction) and friction >= 0.0):
+        click.echo(f"pinbal: error: friction coefficient {friction} must be finite and non-negative", err=True)
+        sys.exit(2)
     from pinbal.claims import headline
 
-    report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies)
+    report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies,
+                              support=support, friction=friction)
     for result in report["results"]:
         for controller in ("ddp", "lqr"):
             rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: abs(r["push"]))

@@ -35,6 +35,7 @@ import numpy as np
 from pinbal.body import load_body
 from pinbal.errors import Terminated
 from pinbal.library import RANDOM_STARTS, Entry, Library, LibraryPolicy, build_library, grid_pushes
+from pinbal.contact import DEFAULT_FRICTION
 from pinbal.problem import BalanceProblem
 from pinbal.results import summarise, without_stops
 from pinbal.run import atomic_write, remove_partial_files, write_json
@@ -52,8 +53,11 @@ FULL_OPTIONS = {"step": 2.5}
 SUMMARY_KEYS = ("body", "push", "foot_scale", "controller", "cost", "falls", "ankle_saturated", "strategy")
 
 
-def task_dir(out: Path, body: str, foot: float, direction: int) -> Path:
-    return Path(out) / "cache" / f"{body}_foot{foot:g}" / ("forward" if direction > 0 else "backward")
+def task_dir(out: Path, body: str, foot: float, direction: int, support: str = "box",
+             friction: float = DEFAULT_FRICTION) -> Path:
+    """The cache folder of one task; the contact support's results apart from the box's."""
+    support_tag = "" if support == "box" else f"_contact_mu{friction:g}"
+    return Path(out) / "cache" / f"{body}_foot{foot:g}{support_tag}" / ("forward" if direction > 0 else "backward")
 
 
 def _push_name(push: float) -> str:
@@ -126,7 +130,8 @@ def run_task(
 ) -> dict:
     """Library, exchange and the three controllers for every grid push of one direction."""
     started = time.perf_counter()
-    folder = task_dir(out, body_name, foot, direction)
+    folder = task_dir(out, body_name, foot, direction, **{key: problem_options[key] for key in ("support", "friction")
+                                                          if key in problem_options})
     folder.mkdir(parents=True, exist_ok=True)
     body = load_body(body_name, foot)
     pushes = sorted(set(grid_pushes(direction, step, largest)) | {direction * abs(p) for p in extra_pushes}, key=abs)
@@ -163,7 +168,7 @@ def run_task(
                     law = LibraryPolicy(body, [e.solution for e in library.entries.values()])
                 else:  # leave-one-out: the push's own trajectory is not in the library
                     law = LibraryPolicy(body, [e.solution for p, e in library.entries.items() if abs(p - push) > 1e-9])
-            sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
+            sim = simulate(problem.dynamics, problem.x0, law, problem.horizon, contact=problem.contact)
             summary = summarise(problem, controller, sim, extra)
             if controller.startswith("library"):
                 summary["library_trajectories"] = law.trajectories
@@ -273,7 +278,8 @@ def _run_in_pool(tasks: list[tuple], options: dict, workers: int, bar) -> list[d
 
 
 def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_bar: bool = True,
-              figures: bool = True, bodies: tuple[str, ...] = ()) -> dict:
+              figures: bool = True, bodies: tuple[str, ...] = (), support: str = "box",
+              friction: float = DEFAULT_FRICTION) -> dict:
     from tqdm import tqdm
 
     from pinbal.claims import write_claims
@@ -282,6 +288,8 @@ def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_
     out.mkdir(parents=True, exist_ok=True)
     remove_partial_files(out / "cache")  # left by a run killed without clean-up (SIGKILL)
     options = dict(QUICK_OPTIONS if quick else FULL_OPTIONS)
+    if support != "box":  # the foot as a real support (``pinbal.contact``); the box run's options unchanged
+        options.update(support=support, friction=friction)
     tasks = tasks_for(quick, bodies)
     jobs = jobs or os.cpu_count() or 1
     started = time.perf_counter()

@@ -101,3 +101,24 @@ def test_lqr_json_reports_the_contact_extremes(tmp_path):
     assert 0.0 < summary["fz_min"] < 70 * 9.81 and 0.0 < summary["friction_peak"] <= 0.5 + 1e-9
     assert summary["contact_failure"] is None
     assert summary["ankle_saturated"] is True and summary["tau_peak"][0] < 68.67  # the CoP saturates below 70 N m
+
+
+def test_reproduce_task_with_the_contact_is_cached_apart_and_reports_the_contact(tmp_path):
+    from pinbal.reproduce import CONTROLLERS, run_task, task_dir
+
+    result = run_task("one_link", 1.0, 1, tmp_path, step=5.0, largest=10.0, random_starts=0, max_sweeps=0,
+                      support="contact", friction=0.8)
+    assert task_dir(tmp_path, "one_link", 1.0, 1, "contact", 0.8).is_dir()
+    assert not task_dir(tmp_path, "one_link", 1.0, 1).exists()
+    assert sorted(r["controller"] for r in result["rows"]) == sorted(2 * CONTROLLERS)
+    for row in result["rows"]:
+        assert row["support"] == "contact" and row["falls"] is False and row["contact_failure"] is None
+        if row["push"] == 10.0:  # 10 N s saturates the one-link's CoP at the toe
+            assert row["cop_peak"] == pytest.approx(0.1, abs=1e-7) and row["ankle_saturated"]
+
+
+def test_reproduce_rejects_a_bad_friction_in_one_line(tmp_path):
+    result = pinbal("reproduce", "--support", "contact", "--friction", "nan", "--out", str(tmp_path))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pinbal: error:"), result.stderr
