@@ -133,6 +133,8 @@ def supported_torque(contact: Contact, x: np.ndarray, u: np.ndarray) -> tuple[np
     """The torque nearest to u (in the box) that keeps the contact at x, and None; or u and the
     reason when none exists, the first of: "lifts" (no torque gives Fz >= Fz_min), "slips" (none
     also keeps |Fx| <= mu Fz), "tips" (none also keeps the CoP on the sole), "slips+tips"."""
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+        return u, None  # a diverged closed loop: non-finite, it counts as falling (``pinbal.results``)
     C, d = contact.constraint(x)
     if np.all(C @ u <= d):
         return u, None

@@ -380,6 +380,8 @@ def _feasible(problem: Problem, constraint, x: np.ndarray, u: np.ndarray) -> np.
     (``pinbal.solvers.qp.project``); NaN when none exists (the trial is then rejected)."""
     if constraint is None:
         return u
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+        return np.full_like(u, np.nan)  # a diverged trial: rejected as non-finite
     C, bound = constraint(x)
     if np.all(C @ u <= bound):
         return u

@@ -181,8 +181,10 @@ class GeneralQPSolution:
 def solve_general_qp(hessian, gradient, lower, upper, rows, bound, warm_start=None) -> GeneralQPSolution:
     """minimise 0.5 k'H k + g'k subject to lower <= k <= upper and rows k <= bound (H positive
     definite): the unconstrained minimiser when it is feasible, else proxsuite's dense QP with
-    general inequalities, its active set polished (``_polish``) when that point meets the KKT conditions."""
+    general inequalities (ArithmeticError for NaN or inf data, InfeasibleQP for an empty set), its active set polished (``_polish``) when that point meets the KKT conditions."""
     n, m = len(gradient), len(bound)
+    if not all(np.all(np.isfinite(a)) for a in (hessian, gradient, rows, bound)) or np.any(np.isnan(lower + upper)):
+        raise ArithmeticError("QP with non-finite data (NaN or inf)")  # proxsuite would not return
     free_minimum = -np.linalg.solve(hessian, gradient)
     if np.all(free_minimum >= lower) and np.all(free_minimum <= upper) and np.all(rows @ free_minimum <= bound):
         return GeneralQPSolution(free_minimum, np.zeros(n), np.zeros(m), np.zeros(n, dtype=np.int64), np.zeros(m, dtype=bool))

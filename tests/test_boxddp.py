@@ -260,9 +260,11 @@ def test_general_qp_satisfies_kkt(seed):
     np.testing.assert_allclose(z[~at_upper & ~at_lower], 0.0, atol=1e-8)
 
 
-def test_general_qp_reports_an_empty_feasible_set():
+def test_general_qp_reports_an_empty_feasible_set_and_nan_data():
     with pytest.raises(InfeasibleQP):
         solve_general_qp(np.eye(2), np.zeros(2), -np.ones(2), np.ones(2), np.array([[1.0, 0.0]]), np.array([-2.0]))
+    with pytest.raises(ArithmeticError, match="non-finite"):  # proxsuite never returns on NaN data
+        solve_general_qp(np.eye(2), np.zeros(2), -np.ones(2), np.ones(2), np.full((1, 2), np.nan), np.array([1.0]))
 
 
 @pytest.mark.parametrize("seed", range(5))
