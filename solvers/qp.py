@@ -183,7 +183,8 @@ def solve_general_qp(hessian, gradient, lower, upper, rows, bound, warm_start=No
     definite): the unconstrained minimiser when it is feasible, else proxsuite's dense QP with
     general inequalities (ArithmeticError for NaN or inf data, InfeasibleQP for an empty set), its active set polished (``_polish``) when that point meets the KKT conditions."""
     n, m = len(gradient), len(bound)
-    if not all(np.all(np.isfinite(a)) for a in (hessian, gradient, rows, bound)) or np.any(np.isnan(lower + upper)):
+    data_finite = all(np.all(np.isfinite(a)) for a in (hessian, gradient, rows, bound))
+    if not data_finite or np.isnan(lower).any() or np.isnan(upper).any():  # infinite box sides are allowed
         raise ArithmeticError("QP with non-finite data (NaN or inf)")  # proxsuite would not return
     free_minimum = -np.linalg.solve(hessian, gradient)
     if np.all(free_minimum >= lower) and np.all(free_minimum <= upper) and np.all(rows @ free_minimum <= bound):
