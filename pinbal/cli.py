@@ -1,6 +1,13 @@
-"""The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline."""
+"""The ``pinbal`` command line: solve a push by DDP, or run the LQR baseline.
+
+Light to import (``pinbal --help`` starts fast): the commands import the heavy modules
+(Pinocchio, numba, meshcat, matplotlib) when they run, and the commands defined elsewhere load
+through ``LAZY_COMMANDS``. Every PinbalError and SolverError is printed as one line,
+``pinbal: error: ...``: status 2 for bad input (InputError), 1 for the others.
+"""
 from __future__ import annotations
 
+import importlib
 import json
 import signal
 import sys
@@ -8,14 +15,10 @@ import traceback
 from pathlib import Path
 
 import click
-import numpy as np
 
-from pinbal.body import BUILT_IN_BODIES, load_body
-from pinbal.contact import DEFAULT_FRICTION, SUPPORTS
-from pinbal.errors import InputError, Terminated
-from pinbal.problem import DEFAULT_HORIZON
-from pinbal.run import run_push, save_run, write_json
-from pinbal.viz.command import replay
+from pinbal.errors import InputError, PinbalError, Terminated
+from pinbal.settings import BUILT_IN_BODIES, DEFAULT, SUPPORTS, BalanceSettings
+from pinbal.solvers.errors import SolverError
 
 MAX_HORIZON = 120.0  # s
 SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm"}  # F: falls
@@ -24,13 +27,14 @@ SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm"}  # F: fall
 def _common_options(command):
     options = [
         click.option("--body", "body_name", default="two_link", show_default=True,
-                     help=f"{', '.join(BUILT_IN_BODIES)}, or a path to a URDF obeying pinbal's conventions "
+                     help=f"{', '.join(BUILT_IN_BODIES)}, an example-robot-data humanoid (reduced once and cached, "
+                          "see pinbal bodies), or a path to a URDF obeying pinbal's conventions "
                           "(root link 'foot' with a box collision, a 'push' link, revolute joints about 0 -1 0)."),
         click.option("--push", type=float, default=15.0, show_default=True,
                      help="Horizontal impulse at mid-torso, N s; positive pushes forward (+x)."),
         click.option("--foot-scale", type=float, default=1.0, show_default=True,
                      help="Foot size relative to the URDF's; scales the ankle torque limit (0.5 = half foot)."),
-        click.option("--horizon", type=float, default=DEFAULT_HORIZON, show_default=True,
+        click.option("--horizon", type=float, default=DEFAULT.horizon, show_default=True,
                      help=f"Optimization and simulation horizon, s, above 0.1 and at most {MAX_HORIZON:g} (the "
                           "LQR value is the terminal cost; memory and time grow linearly with it)."),
         click.option("--velocity-weight", type=float, default=None,
@@ -38,7 +42,7 @@ def _common_options(command):
         click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True,
                      help="box: the paper's constant ankle torque bound; contact: the foot as a real support "
                           "(centre of pressure on the sole, no lift, friction cone), the dynamic limits."),
-        click.option("--friction", type=float, default=DEFAULT_FRICTION, show_default=True,
+        click.option("--friction", type=float, default=DEFAULT.friction, show_default=True,
                      help="Friction coefficient of the foot on the ground (with --support contact)."),
         click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
                      help="Write the summary as JSON to this file ('-': standard output)."),
@@ -53,25 +57,24 @@ def _common_options(command):
 
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
-         debug=False, support="box", friction=DEFAULT_FRICTION):
+         debug=False, support="box", friction=DEFAULT.friction):
+    from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
+    from pinbal.results import write_json
+    from pinbal.run import run_push, save_run
+
     try:
-        if not (np.isfinite(friction) and friction >= 0.0):
-            raise InputError(f"friction coefficient {friction} must be finite and non-negative")
         if not 0.1 < horizon <= MAX_HORIZON:
             raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
-        if velocity_weight is not None and not (np.isfinite(velocity_weight) and velocity_weight >= 0.0):
-            raise InputError(f"velocity weight {velocity_weight} must be finite and non-negative "
-                             "(a negative weight makes the criterion non-convex)")
+        settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
+                                   friction=friction)
         body = load_body(body_name, foot_scale)
         progress = None if quiet else (lambda line: click.echo(f"  {line}", err=True))
-        run = run_push(body, push, controller, progress=progress, horizon=horizon,
-                       velocity_weight=velocity_weight, support=support, friction=friction)
-    except InputError as error:
+        run = run_push(body, push, controller, settings, progress)
+    except (PinbalError, SolverError) as error:
         if debug:
             traceback.print_exc()
-        click.echo(f"pinbal: error: {error}", err=True)
-        sys.exit(2)
-    summary = run.summary
+        _fail(error)
+    summary = run.summary.as_dict()
     json_to_stdout = json_path is not None and str(json_path) == "-"
     click.echo(_human_summary(summary), err=json_to_stdout)  # stdout stays pure JSON with --json -
     if summary.get("converged") is False:
@@ -97,12 +100,13 @@ def _human_summary(s: dict) -> str:
         plan += f", plan contact violation {s['plan_contact_violation']:.1e}"
     contact = ""
     if s.get("support") == "contact":
-        contact = (f"\n  contact (friction {s['friction']:g}): " + (f"fails ({s['contact_failure']}); " if s["contact_failure"] else "")
-                   + (f"peak CoP {s['cop_peak']:+.4f} m, min Fz {s['fz_min']:.1f} N, max |Fx|/Fz {s['friction_peak']:.3f}"
-                      if s["cop_peak"] is not None else "no supported step"))
+        failure = f"fails ({s['contact_failure']}); " if s.get("contact_failure") else ""
+        extremes = (f"peak CoP {s['cop_peak']:+.4f} m, min Fz {s['fz_min']:.1f} N, max |Fx|/Fz {s['friction_peak']:.3f}"
+                    if s.get("cop_peak") is not None else "no supported step")
+        contact = f"\n  contact (friction {s['friction']:g}): {failure}{extremes}"
     return (
         f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}: {verdict}, "
-        f"{s['strategy']} strategy, cost {s['cost']:.4f}\n"
+        f"{s['strategy']} strategy, cost {s['cost']:.4f}{_cost_note(s)}\n"
         f"  angles (rad): {angles}\n  peak torques (N m): {torques}"
         f"{'  (ankle saturated)' if s['ankle_saturated'] else ''}\n"
         f"  closed loop: {stops}{plan}{contact}\n"
@@ -110,7 +114,42 @@ def _human_summary(s: dict) -> str:
     )
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]}, invoke_without_command=True)
+def _cost_note(s: dict) -> str:
+    """What the printed cost is: the paper's criterion of the simulated closed loop, which differs
+    from the last rung's plan cost (the progress lines) by the closed loop's deviation from the plan."""
+    if "optimized_cost" not in s:
+        return " (the criterion of the closed loop)"
+    return f" (the criterion of the closed loop; the plan's own: {s['optimized_cost']:.4f})"
+
+
+LAZY_COMMANDS = {  # name: (module, command, its line in ``pinbal --help``)
+    "replay": ("pinbal.viz.command", "replay", "Replay a saved trajectory in meshcat, with a stroboscopic view."),
+}
+
+
+class _Commands(click.Group):
+    """pinbal's commands: those of LAZY_COMMANDS import their module when they run or show their help."""
+
+    def list_commands(self, ctx):
+        return sorted({*self.commands, *LAZY_COMMANDS})
+
+    def get_command(self, ctx, name):
+        if name in LAZY_COMMANDS and name not in self.commands:
+            module, command, _ = LAZY_COMMANDS[name]
+            self.add_command(getattr(importlib.import_module(module), command), name)
+        return self.commands.get(name)
+
+    def format_commands(self, ctx, formatter):
+        """The commands' help lines, without importing the lazy ones."""
+        names = self.list_commands(ctx)
+        limit = formatter.width - 6 - max(map(len, names))
+        rows = [(name, self.commands[name].get_short_help_str(limit) if name in self.commands
+                 else LAZY_COMMANDS[name][2]) for name in names]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]}, invoke_without_command=True)
 @click.version_option(package_name="pinbal", prog_name="pinbal")
 @click.pass_context
 def cli(context):
@@ -138,7 +177,18 @@ def lqr(**options):
     _run("lqr", **options)
 
 
-cli.add_command(replay)
+@cli.command()
+def template():
+    """Print a commented template URDF for a body of your own, on standard output.
+
+    \b
+    Example:
+      pinbal template > body.urdf
+      pinbal solve --body body.urdf --push 5
+    """
+    from pinbal.body import template_urdf
+
+    click.echo(template_urdf(), nl=False)
 
 
 @cli.command()
@@ -147,14 +197,15 @@ cli.add_command(replay)
 @click.option("--quick", is_flag=True,
               help="Full foot only, grid 5 N s (plus 17.5 N s, the two-link transition), both directions; "
                    "the two-link body unless --body is given.")
-@click.option("--body", "bodies", multiple=True, type=click.Choice(BUILT_IN_BODIES),
-              help="Reproduce this body only; repeat for several [default: all, two_link with --quick]. "
+@click.option("--body", "bodies", multiple=True,
+              help=f"Reproduce this body only ({', '.join(BUILT_IN_BODIES)} or an example-robot-data humanoid, "
+                   "see pinbal bodies); repeat for several [default: all, two_link with --quick]. "
                    "Claims on the others are reported as not measured.")
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: all cores].")
 @click.option("--no-figures", is_flag=True, help="Skip the matplotlib figures.")
 @click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True,
               help="box: the paper's ankle torque bound; contact: the foot as a real support (cached apart).")
-@click.option("--friction", type=float, default=DEFAULT_FRICTION, show_default=True,
+@click.option("--friction", type=float, default=DEFAULT.friction, show_default=True,
               help="Friction coefficient of the foot on the ground (with --support contact).")
 def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
@@ -163,15 +214,21 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
     SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only."""
-    from pinbal.reproduce import reproduce as run_reproduction
-
     if jobs is not None and jobs < 1:
         click.echo("pinbal: error: --jobs must be at least 1", err=True)
         sys.exit(2)
-    if not (np.isfinite(friction) and friction >= 0.0):
-        click.echo(f"pinbal: error: friction coefficient {friction} must be finite and non-negative", err=True)
+    from pinbal.body import load_body
+
+    try:
+        BalanceSettings(support=support, friction=friction)  # checks them, one line on a bad one
+        for body in bodies:  # an example-robot-data name is reduced here, once, before the workers start
+            load_body(body)
+    except InputError as error:
+        click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
     from pinbal.claims import headline
+    from pinbal.reproduce import reproduce as run_reproduction
+    from pinbal.results import direction_label
 
     report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies,
                               support=support, friction=friction)
@@ -182,7 +239,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
             sat = next((r["push"] for r in rows if r["ankle_saturated"]), None)
             labels = " ".join(f"{abs(r['push']):g}:{'F' if r['falls'] else SHORT_LABELS[r['strategy']]}" for r in rows)
             caught = " ".join(f"{abs(r['push']):g}" for r in rows if r["stops_reached"])
-            click.echo(f"{result['body']} foot {result['foot']:g} {'fwd' if result['direction'] > 0 else 'bwd'} "
+            click.echo(f"{result['body']} foot {result['foot']:g} {direction_label(result['direction'])} "
                        f"{controller}: saturates {sat}, falls {fall}; {labels}"
                        + (f"; caught by a joint stop at {caught}" if caught else ""))
     click.echo(f"claims: {headline(report['claims'])} Exchange improvements: "
@@ -190,8 +247,59 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
                f"{report['timing']['seconds']:.0f} s; written to {out_dir}")
 
 
+@cli.command()
+@click.argument("robot")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Where to write the URDF [default: ROBOT.urdf].")
+@click.option("--arms/--no-arms", default=True, show_default=True,
+              help="One lumped arm on the shoulder pitch axis, or the arms folded into the trunk.")
+@click.option("--joints", default="ankle,knee,hip,shoulder", show_default=True,
+              help="The sagittal joints to keep (ankle included); a dropped joint merges its two segments.")
+@click.option("--default", "fill", is_flag=True,
+              help="Fill what the model lacks (limits, efforts, sole, shoulder pitch) and say what was filled.")
+def sagittal(robot, out_path, arms, joints, fill):
+    """Reduce an example-robot-data humanoid at its neutral pose to pinbal's planar chain.
+
+    Both legs are lumped (masses and pitch inertias summed), pelvis, spine and head form the trunk,
+    the arms one arm; bounds and torque limits come from the pitch joints, the foot from the sole.
+    See pinbal/sagittal.py for the rules."""
+    from pinbal.body import load_body
+    from pinbal.sagittal import write_sagittal
+
+    out_path = out_path or Path(f"{robot}.urdf")
+    try:
+        reduction = write_sagittal(robot, out_path, tuple(j.strip() for j in joints.split(",") if j.strip()),
+                                   arms, fill)
+    except InputError as error:
+        click.echo(f"pinbal: error: {error}", err=True)
+        sys.exit(2)
+    for line in reduction.filled:
+        click.echo(f"pinbal: {robot}: {line}", err=True)
+    body = load_body(out_path)
+    click.echo(f"wrote {out_path}: {robot} as {len(body.joint_names)} joints ({', '.join(body.joint_names)}), "
+               f"{body.total_mass:.2f} kg, foot {body.foot_length:.3f} m")
+
+
+@cli.command()
+def bodies():
+    """The built-in bodies and the example-robot-data humanoids `pinbal sagittal` reduces."""
+    from pinbal.body import describe_body, load_body
+    from pinbal.sagittal import HUMANOIDS, describe
+
+    click.echo(f"{'body':<16} {'joints':>6} {'mass (kg)':>10} {'height (m)':>10}  sagittal chain")
+    for name in BUILT_IN_BODIES + HUMANOIDS:
+        row = describe_body(load_body(name)) if name in BUILT_IN_BODIES else describe(name)
+        click.echo(f"{name:<16} {row['joints']:>6} {row['mass']:>10.2f} {row['height']:>10.2f}  {row['chain']}")
+
+
 def _raise_terminated(signum, frame):
     raise Terminated
+
+
+def _fail(error: Exception):
+    """An error as one line on stderr; exit status 2 for bad input, 1 for the others."""
+    click.echo(f"pinbal: error: {error}", err=True)
+    sys.exit(2 if isinstance(error, InputError) else 1)
 
 
 def main() -> None:
@@ -206,6 +314,8 @@ def main() -> None:
     except click.ClickException as error:
         click.echo(f"pinbal: error: {error.format_message()}", err=True)
         sys.exit(2)
+    except (PinbalError, SolverError) as error:
+        _fail(error)
     sys.exit(status if isinstance(status, int) else 0)
 
 

@@ -31,14 +31,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
+from lxml import etree
 
 from pinbal.body import Body
+from pinbal.settings import BalanceSettings
 
-DEFAULT_FRICTION = 0.8
+DEFAULT_FRICTION = BalanceSettings.friction  # 0.8
 DEFAULT_FZ_MIN = 0.0  # N
 ANKLE_MOTOR_FACTOR = 10.0  # with the contact as the ankle's limit, its box is this many times the paper's
-SUPPORTS = ("box", "contact")
 REASONS = ("tips", "tips", "lifts", "slips", "slips")  # of the rows of G w <= g0
 
 
@@ -53,12 +53,13 @@ class Sole:
 
 def sole_of(body: Body) -> Sole:
     """The bottom face of the foot's box collision, heel and toe scaled by the body's foot scale."""
-    robot = yourdfpy.URDF.load(str(body.urdf_path), build_scene_graph=False, load_meshes=False,
-                               build_collision_scene_graph=False, load_collision_meshes=False)
-    box = next(c for c in robot.link_map["foot"].collisions if c.geometry is not None and c.geometry.box is not None)
-    origin = np.eye(4) if box.origin is None else np.asarray(box.origin)
+    foot = etree.fromstring(body.urdf_xml.encode()).find("link[@name='foot']")
+    box = next(c for c in foot.findall("collision") if c.find("geometry/box") is not None)
+    origin = box.find("origin")
+    xyz = np.zeros(3) if origin is None else np.array([float(v) for v in origin.get("xyz", "0 0 0").split()])
     ankle = body.model.jointPlacements[1].translation
-    centre, (length, _, depth) = origin[:3, 3] - ankle, box.geometry.box.size
+    length, _, depth = (float(v) for v in box.find("geometry/box").get("size").split())
+    centre = xyz - ankle
     scale = body.foot_scale
     return Sole(heel=scale * (centre[0] - 0.5 * length), toe=scale * (centre[0] + 0.5 * length),
                 height=-(centre[2] - 0.5 * depth))
@@ -154,6 +155,18 @@ class Contact:
             C, d = self.constraint(x)
             worst = max(worst, float(np.max(C @ u - d)))
         return worst
+
+    def extremes(self, sim) -> dict:
+        """Over the closed loop ``sim`` (a ``pinbal.simulate.Simulation``): the centre of pressure
+        farthest from the ankle (m, signed), the smallest Fz (N) and the largest |Fx| / Fz; and the
+        contact failure, if any."""
+        applied = sim.wrenches[np.all(np.isfinite(sim.wrenches), axis=1)]
+        if len(applied) == 0:
+            return {"cop_peak": None, "fz_min": None, "friction_peak": None, "contact_failure": sim.contact_failure}
+        cop = np.array([self.centre_of_pressure(w) for w in applied])
+        return {"cop_peak": float(cop[np.nanargmax(np.abs(cop))]), "fz_min": float(applied[:, 1].min()),
+                "friction_peak": float(np.max(np.abs(applied[:, 0]) / applied[:, 1])),
+                "contact_failure": sim.contact_failure}
 
     def centre_of_pressure(self, wrench: np.ndarray) -> float:
         """x_cop = -(My + h Fx) / Fz, m forward of the ankle (nan when Fz <= 0)."""

@@ -11,7 +11,8 @@ at rest on the ankle limit (it lies where it fell; the model has no ground to st
 
 "Falls" (one rule, used everywhere, on simulations and on optimized trajectories alike): the ankle
 leaves its limits at some step, or at the end of the horizon some joint is more than
-FALL_TOLERANCE from upright. A balanced body is back near upright.
+FALL_TOLERANCE from upright, or the trajectory diverged to a non-finite state. A balanced body is
+back near upright.
 "Saturated": the ankle torque reaches its limit (to 0.1 %) at some step; with the contact, the
 centre of pressure reaches the toe or the heel (to 0.1 % of the distance from the ankle).
 
@@ -42,6 +43,8 @@ Controller = Callable[[int, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class Simulation:
+    """A closed loop on the nonlinear model, with what the fall, saturation and stop rules say of it."""
+
     t: np.ndarray  # (N+1,)
     xs: np.ndarray  # (N+1, 2n)
     us: np.ndarray  # (N, n), the torques applied (clipped)
@@ -64,10 +67,12 @@ class Simulation:
 
     @property
     def q(self) -> np.ndarray:
+        """The joint angles (N+1, n)."""
         return self.xs[:, : self.us.shape[1]]
 
     @property
     def v(self) -> np.ndarray:
+        """The joint velocities (N+1, n)."""
         return self.xs[:, self.us.shape[1] :]
 
 
@@ -79,11 +84,14 @@ def tipped(body: Body, xs: np.ndarray) -> bool:
 
 
 def falls(body: Body, xs: np.ndarray) -> bool:
-    """The fall rule on a state trajectory."""
+    """The fall rule on a state trajectory (module docstring)."""
+    if not np.all(np.isfinite(xs)):
+        return True
     return tipped(body, xs) or bool(np.max(np.abs(xs[-1, : body.nq])) > FALL_TOLERANCE)
 
 
 def ankle_saturated(body: Body, us: np.ndarray) -> bool:
+    """The saturation rule (module docstring) on the applied torques."""
     return bool(np.max(np.abs(us[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
 
 
@@ -150,18 +158,6 @@ def supported_torque(contact: Contact, x: np.ndarray, u: np.ndarray) -> tuple[np
         except InfeasibleQP:
             return u, reason
     return u, "slips+tips"
-
-
-def contact_extremes(contact: Contact, sim: Simulation) -> dict:
-    """Over the closed loop: the centre of pressure farthest from the ankle (m, signed), the
-    smallest Fz (N) and the largest |Fx| / Fz; and the contact failure, if any."""
-    applied = sim.wrenches[np.all(np.isfinite(sim.wrenches), axis=1)]
-    if len(applied) == 0:
-        return {"cop_peak": None, "fz_min": None, "friction_peak": None, "contact_failure": sim.contact_failure}
-    cop = np.array([contact.centre_of_pressure(w) for w in applied])
-    return {"cop_peak": float(cop[np.nanargmax(np.abs(cop))]), "fz_min": float(applied[:, 1].min()),
-            "friction_peak": float(np.max(np.abs(applied[:, 0]) / applied[:, 1])),
-            "contact_failure": sim.contact_failure}
 
 
 def feedback_controller(xs: np.ndarray, us: np.ndarray, K: np.ndarray) -> Controller:

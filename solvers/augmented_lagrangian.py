@@ -19,8 +19,10 @@ After each inner solve lambda <- max(0, lambda + rho c); rho grows by PENALTY_FA
 largest violation did not fall below VIOLATION_DECREASE times the last one. The loop stops when
 the violation is at most ``tolerance`` and the inner solve converged, or, as infeasible, when
 the violation has not fallen below STALL_DECREASE times the last one for STALLS outer iterations
-in a row (a body that tips over the foot cannot keep the ankle's bounds at any penalty). The returned cost is the
-problem's own J, without the penalty. Multipliers and penalty can be carried to a neighbouring
+in a row (a body that tips over the foot cannot keep the ankle's bounds at any penalty), or for
+GROSS_STALLS while it exceeds GROSS_VIOLATION times the tolerance (near the tolerance a feasible
+problem's violation may pause for a few outer iterations; a gross one does not). The returned cost
+is the problem's own J, without the penalty. Multipliers and penalty can be carried to a neighbouring
 problem (a push ladder) as a warm start.
 """
 from __future__ import annotations
@@ -37,6 +39,7 @@ PENALTY_MAX = 1e9
 VIOLATION_DECREASE = 0.25
 MAX_OUTER = 20
 STALL_DECREASE, STALLS = 0.9, 3
+GROSS_STALLS, GROSS_VIOLATION = 2, 1e3  # fewer stalls suffice above GROSS_VIOLATION x tolerance
 
 
 @dataclass
@@ -57,11 +60,9 @@ class _Augmented:
         self.problem, self.multipliers, self.penalty = problem, multipliers, penalty
         self.x0, self.horizon = problem.x0, problem.horizon
         self.u_lower, self.u_upper = problem.u_lower, problem.u_upper
+        self.step = problem.step  # the constraints leave the dynamics alone (bound once: the rollouts' inner call)
         if hasattr(problem, "control_constraint"):  # general control constraints (``boxddp``), kept as they are
             self.control_constraint = problem.control_constraint
-
-    def step(self, x, u):
-        return self.problem.step(x, u)
 
     def _shifted(self, xs, us):
         c = self.problem.constraints(xs, us)
@@ -130,7 +131,7 @@ def solve_constrained(
             reason = "iteration limit"
             break
         stalls = stalls + 1 if worst > STALL_DECREASE * previous_violation else 0
-        if stalls >= STALLS:
+        if stalls >= (GROSS_STALLS if worst > GROSS_VIOLATION * tolerance else STALLS):
             reason = f"constraints look infeasible: the violation stalls at {worst:.3g}"
             break
         if worst > VIOLATION_DECREASE * previous_violation:

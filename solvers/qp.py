@@ -10,8 +10,11 @@ An active set fixes the solution: the clamped rows sit on their bounds, the free
 H_ff k_f = -(g_f + H_fc k_c) (Cholesky: H_ff is a principal block of a positive definite H), and
 z = -(H k + g) on the clamped rows. ``solve_box_qp`` first tries the active set of the
 unconstrained minimiser -H^-1 g (the rows it puts outside the box), which is the solution whenever
-its KKT conditions hold (checked exactly); otherwise ``solve_box_qp_proxsuite``: proxsuite's dense
-QP solves the problem and its active set is polished the same way.
+its KKT conditions hold (checked exactly). Otherwise, for up to ENUMERATED_ROWS controls, it tries
+every other active set (``kkt_by_enumeration``, 3^n - 1 of them at most): H is positive definite,
+so the QP has one solution and exactly the active sets that describe it pass the check. Beyond
+that size, or when rounding lets no set pass (a degenerate tie), ``solve_box_qp_proxsuite``:
+proxsuite's dense QP solves the problem and its active set is polished the same way.
 
 The active-set step and its small Cholesky factorisations are compiled (numba, cached on disk):
 box-DDP's backward pass calls them at every knot from its own compiled loop.
@@ -24,12 +27,17 @@ import numpy as np
 import proxsuite
 from numba import njit
 
+from pinbal.solvers.errors import BoxQPNotSolved, NonFiniteInput
+
 PRECISION = 1e-10
 ACTIVE_MULTIPLIER = 1e-9  # |z| above this marks an active bound
+ENUMERATED_ROWS = 5  # up to 3^5 - 1 = 242 active sets tried before proxsuite
 
 
 @dataclass(frozen=True)
 class BoxQPSolution:
+    """The minimiser k, the bound multipliers z and which bounds are active."""
+
     k: np.ndarray
     z: np.ndarray  # box multipliers
     clamped: np.ndarray  # bool mask: the rows held at a bound
@@ -112,6 +120,28 @@ def kkt_point(hessian, gradient, side, lower, upper, k, z):
     return ok
 
 
+@njit(cache=True)
+def kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side):
+    """Try every active set but the all-free one (the unconstrained minimiser's, tried first by
+    the callers) and fill k, z and ``side`` (-1 lower, +1 upper, 0 free per row) with the first
+    whose KKT point passes ``kkt_point``; False when there are more than ENUMERATED_ROWS rows or
+    no set passes."""
+    n = len(gradient)
+    if n > ENUMERATED_ROWS:
+        return False
+    all_free = (3**n - 1) // 2  # every base-3 digit 1
+    for code in range(3**n):
+        if code == all_free:
+            continue
+        rest = code
+        for i in range(n):
+            side[i] = rest % 3 - 1  # base-3 digit 0, 1, 2 -> lower, free, upper
+            rest //= 3
+        if kkt_point(hessian, gradient, side, lower, upper, k, z):
+            return True
+    return False
+
+
 def solve_box_qp(
     hessian: np.ndarray, gradient: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     warm_start: np.ndarray | None = None,
@@ -122,6 +152,11 @@ def solve_box_qp(
     solution = _on_active_set(hessian, gradient, side, lower, upper)
     if solution is not None:
         return solution
+    n = len(gradient)
+    k, z, side = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    hessian, gradient, lower, upper = (np.ascontiguousarray(a, dtype=float) for a in (hessian, gradient, lower, upper))
+    if kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side):
+        return BoxQPSolution(k=k, z=z, clamped=side != 0)
     return solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start)
 
 
@@ -136,7 +171,12 @@ def _on_active_set(hessian, gradient, side, lower, upper) -> BoxQPSolution | Non
 
 
 def solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start=None) -> BoxQPSolution:
-    """The box QP by proxsuite (warm started from ``warm_start``), its active set polished."""
+    """The box QP by proxsuite (warm started from ``warm_start``), its active set polished.
+
+    Raises NonFiniteInput for a Hessian or gradient with NaN or infinity, BoxQPNotSolved when
+    proxsuite does not reach its precision."""
+    if not (np.all(np.isfinite(hessian)) and np.all(np.isfinite(gradient))):
+        raise NonFiniteInput("box QP: the Hessian or the gradient holds NaN or infinity")
     n = len(gradient)
     qp = proxsuite.proxqp.dense.QP(n, 0, 0, True)
     qp.settings.eps_abs = PRECISION * max(1.0, float(np.abs(gradient).max()))  # relative to the problem's scale
@@ -150,7 +190,7 @@ def solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start=None) -> 
     else:
         qp.solve()
     if qp.results.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED:
-        raise ArithmeticError(f"box QP not solved: {qp.results.info.status}")
+        raise BoxQPNotSolved(f"box QP not solved: {qp.results.info.status}")
     k, z = np.clip(qp.results.x, lower, upper), np.array(qp.results.z)
     scale = 1.0 + np.abs(lower) + np.abs(upper)
     at_upper = (z > ACTIVE_MULTIPLIER) | (k >= upper - 1e-8 * scale)
@@ -181,7 +221,8 @@ class GeneralQPSolution:
 def solve_general_qp(hessian, gradient, lower, upper, rows, bound, warm_start=None) -> GeneralQPSolution:
     """minimise 0.5 k'H k + g'k subject to lower <= k <= upper and rows k <= bound (H positive
     definite): the unconstrained minimiser when it is feasible, else proxsuite's dense QP with
-    general inequalities (ArithmeticError for NaN or inf data, InfeasibleQP for an empty set), its active set polished (``_polish``) when that point meets the KKT conditions."""
+    general inequalities (ArithmeticError for NaN or inf data, InfeasibleQP for an empty set), its
+    active set polished (``_polish``) when that point meets the KKT conditions."""
     n, m = len(gradient), len(bound)
     data_finite = all(np.all(np.isfinite(a)) for a in (hessian, gradient, rows, bound))
     if not data_finite or np.isnan(lower).any() or np.isnan(upper).any():  # infinite box sides are allowed

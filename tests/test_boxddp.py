@@ -1,14 +1,13 @@
 """Solver oracles: DDP equals Riccati on linear-quadratic problems; the box QP satisfies KKT;
 multiple shooting closes the gaps of a state trajectory that is not a rollout."""
 import numpy as np
+import proxsuite
 import pytest
 
 from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.solvers.boxddp import STEP_SIZES, Derivatives, Guess, rollout, solve
-import proxsuite
-
 from pinbal.solvers.qp import InfeasibleQP, constrained_gain, solve_box_qp, solve_general_qp
 
 

@@ -11,8 +11,11 @@ import pytest
 from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
+from pinbal.settings import BalanceSettings
 from pinbal.simulate import linear_controller, simulate, supported_torque
 from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
+
+CONTACT = BalanceSettings(support="contact")  # the foot as a real support, friction 0.8
 
 
 def _keeps_contact(contact, x, u, tolerance=1e-9):
@@ -30,11 +33,11 @@ def test_the_box_support_is_the_default_and_declares_no_control_constraints():
     assert problem.contact is None and not hasattr(problem, "control_constraint")
     np.testing.assert_array_equal(problem.u_upper, [70.0, 500.0])
     with pytest.raises(ValueError, match="support"):
-        BalanceProblem(load_body("two_link"), 10.0, support="sticky")
+        BalanceSettings(support="sticky")
 
 
 def test_a_contact_plan_keeps_every_contact_limit_and_reaches_the_toe():
-    problem = BalanceProblem(load_body("two_link"), 10.0, support="contact")
+    problem = BalanceProblem(load_body("two_link"), 10.0, CONTACT)
     solution = solve_constrained(problem, lqr_guess(problem), max_iterations=200)
     assert solution.converged, solution.reason
     assert violation(problem, solution.xs, solution.us) <= 1e-7
@@ -49,7 +52,7 @@ def test_a_contact_plan_keeps_every_contact_limit_and_reaches_the_toe():
 
 
 def test_the_simulation_projects_the_lqr_torques_onto_the_contact():
-    problem = BalanceProblem(load_body("two_link"), 15.0, support="contact")
+    problem = BalanceProblem(load_body("two_link"), 15.0, CONTACT)
     gain = problem.lqr.gain
     sim = simulate(problem.dynamics, problem.x0, linear_controller(gain), 60, contact=problem.contact)
     assert sim.contact_failure is None
@@ -68,7 +71,7 @@ def test_the_simulation_projects_the_lqr_torques_onto_the_contact():
 
 def test_a_state_without_a_supported_torque_is_a_fall_that_says_why():
     body = load_body("one_link")
-    problem = BalanceProblem(body, 0.0, support="contact")
+    problem = BalanceProblem(body, 0.0, CONTACT)
     spinning = np.array([0.0, -4.0])  # centripetal: c''z = -w^2 L/2 < -g, the foot lifts whatever the torque
     assert supported_torque(problem.contact, spinning, np.zeros(1))[1] == "lifts"
     sim = simulate(problem.dynamics, spinning, lambda i, x: np.zeros(1), 10, contact=problem.contact)
@@ -99,20 +102,20 @@ def test_lqr_json_reports_the_contact_extremes(tmp_path):
     assert summary["support"] == "contact" and summary["friction"] == 0.5
     assert summary["cop_peak"] == pytest.approx(0.1, abs=1e-9)  # saturated at the toe
     assert 0.0 < summary["fz_min"] < 70 * 9.81 and 0.0 < summary["friction_peak"] <= 0.5 + 1e-9
-    assert summary["contact_failure"] is None
+    assert summary.get("contact_failure") is None
     assert summary["ankle_saturated"] is True and summary["tau_peak"][0] < 68.67  # the CoP saturates below 70 N m
 
 
 def test_reproduce_task_with_the_contact_is_cached_apart_and_reports_the_contact(tmp_path):
     from pinbal.reproduce import CONTROLLERS, run_task, task_dir
 
-    result = run_task("one_link", 1.0, 1, tmp_path, step=5.0, largest=10.0, random_starts=0, max_sweeps=0,
-                      support="contact", friction=0.8)
+    result = run_task("one_link", 1.0, 1, tmp_path, BalanceSettings(grid_step=5.0, largest_push=10.0, random_starts=0,
+                                                                 max_sweeps=0, support="contact", friction=0.8))
     assert task_dir(tmp_path, "one_link", 1.0, 1, "contact", 0.8).is_dir()
     assert not task_dir(tmp_path, "one_link", 1.0, 1).exists()
     assert sorted(r["controller"] for r in result["rows"]) == sorted(2 * CONTROLLERS)
     for row in result["rows"]:
-        assert row["support"] == "contact" and row["falls"] is False and row["contact_failure"] is None
+        assert row["support"] == "contact" and row["falls"] is False and row.get("contact_failure") is None
         if row["push"] == 10.0:  # 10 N s saturates the one-link's CoP at the toe
             assert row["cop_peak"] == pytest.approx(0.1, abs=1e-7) and row["ankle_saturated"]
 
