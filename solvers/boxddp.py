@@ -231,7 +231,7 @@ def _value_update(qx, qu, qxx, quu, qux, k, K, vx, vxx, dv, quu_k_qu, quu_K_qux)
 
 
 @njit(cache=True)
-def _q_terms(fx, fu, lx, lu, lxx, luu, lux, gap, vx, vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux):
+def _knot_q_terms(fx, fu, lx, lu, lxx, luu, lux, gap, vx, vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux):
     """The Q terms of one knot (the module docstring) from the next knot's vx, vxx: Vx' = vx +
     vxx d into vx_next, vxx [fx fu] into vf_x, vf_u (work arrays), then qx, qu, qxx, quu, qux."""
     nx, nu = len(lx), len(lu)
@@ -302,8 +302,8 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
     side, z = np.empty(nu, dtype=np.int64), np.empty(nu)
     clamped = np.empty(nu, dtype=np.bool_)
     for i in range(start, -1, -1):
-        _q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
-                 vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
+        _knot_q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
+                      vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
         quu_reg[:] = quu
         for a in range(nu):
             quu_reg[a, a] += mu
