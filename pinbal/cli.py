@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 
 from pinbal.errors import InputError, PinbalError, Terminated
-from pinbal.settings import BUILT_IN_BODIES, DEFAULT, BalanceSettings
+from pinbal.settings import BUILT_IN_BODIES, DEFAULT, SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
 
 MAX_HORIZON = 120.0  # s
@@ -39,6 +39,11 @@ def _common_options(command):
                           "LQR value is the terminal cost; memory and time grow linearly with it)."),
         click.option("--velocity-weight", type=float, default=None,
                      help="Weight of T*|qdot|^2 in the criterion [default: 1 for four_link, else 0]."),
+        click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True,
+                     help="box: the paper's constant ankle torque bound; contact: the foot as a real support "
+                          "(centre of pressure on the sole, no lift, friction cone), the dynamic limits."),
+        click.option("--friction", type=float, default=DEFAULT.friction, show_default=True,
+                     help="Friction coefficient of the foot on the ground (with --support contact)."),
         click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
                      help="Write the summary as JSON to this file ('-': standard output)."),
         click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
@@ -52,7 +57,7 @@ def _common_options(command):
 
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
-         debug=False):
+         debug=False, support="box", friction=DEFAULT.friction):
     from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
     from pinbal.results import write_json
     from pinbal.run import run_push, save_run
@@ -60,7 +65,8 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
     try:
         if not 0.1 < horizon <= MAX_HORIZON:
             raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
-        settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight)
+        settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
+                                   friction=friction)
         body = load_body(body_name, foot_scale)
         progress = None if quiet else (lambda line: click.echo(f"  {line}", err=True))
         run = run_push(body, push, controller, settings, progress)
@@ -90,12 +96,20 @@ def _human_summary(s: dict) -> str:
     stops = (f"joint stops caught it: {', '.join(s['stops_reached'])} (impulse {s['stop_impulse']:.3f} N m s)"
              if s["stops_reached"] else "no joint stop reached")
     plan = f", plan bound violation {s['plan_violation']:.1e} rad" if "plan_violation" in s else ""
+    if "plan_contact_violation" in s:
+        plan += f", plan contact violation {s['plan_contact_violation']:.1e}"
+    contact = ""
+    if s.get("support") == "contact":
+        failure = f"fails ({s['contact_failure']}); " if s.get("contact_failure") else ""
+        extremes = (f"peak CoP {s['cop_peak']:+.4f} m, min Fz {s['fz_min']:.1f} N, max |Fx|/Fz {s['friction_peak']:.3f}"
+                    if s.get("cop_peak") is not None else "no supported step")
+        contact = f"\n  contact (friction {s['friction']:g}): {failure}{extremes}"
     return (
         f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}: {verdict}, "
         f"{s['strategy']} strategy, cost {s['cost']:.4f}{_cost_note(s)}\n"
         f"  angles (rad): {angles}\n  peak torques (N m): {torques}"
         f"{'  (ankle saturated)' if s['ankle_saturated'] else ''}\n"
-        f"  closed loop: {stops}{plan}\n"
+        f"  closed loop: {stops}{plan}{contact}\n"
         f"  {s['iterations']} DDP iterations, {s['seconds']:.1f} s"
     )
 
@@ -189,7 +203,11 @@ def template():
                    "Claims on the others are reported as not measured.")
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: all cores].")
 @click.option("--no-figures", is_flag=True, help="Skip the matplotlib figures.")
-def reproduce(out_dir, quick, bodies, jobs, no_figures):
+@click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True,
+              help="box: the paper's ankle torque bound; contact: the foot as a real support (cached apart).")
+@click.option("--friction", type=float, default=DEFAULT.friction, show_default=True,
+              help="Friction coefficient of the foot on the ground (with --support contact).")
+def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
     Measured on 2 cores: the full run 11 to 20 minutes, --body one_link about 1.
@@ -202,6 +220,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
     from pinbal.body import load_body
 
     try:
+        BalanceSettings(support=support, friction=friction)  # checks them, one line on a bad one
         for body in bodies:  # an example-robot-data name is reduced here, once, before the workers start
             load_body(body)
     except InputError as error:
@@ -211,7 +230,8 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures):
     from pinbal.reproduce import reproduce as run_reproduction
     from pinbal.results import direction_label
 
-    report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies)
+    report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies,
+                              support=support, friction=friction)
     for result in report["results"]:
         for controller in ("ddp", "lqr"):
             rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: abs(r["push"]))

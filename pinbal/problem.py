@@ -10,12 +10,18 @@ Constraints (``pinbal.solvers.augmented_lagrangian``), at the knots i = 1..N (x_
 every joint's URDF bounds, the ankle's included, tightened by m = ``settings.limit_margin`` so that
 a plan that meets them to the solver's tolerance (1e-7 rad) never touches the simulation's stops.
 The time step, horizon and weights are the ``pinbal.settings.BalanceSettings`` given.
+
+Support (``settings.support``): ``"box"`` (the paper's), the ankle torque bounded by its constant
+static CoP limit; or ``"contact"``, the foot as a real support (``pinbal.contact``): the centre of
+pressure on the sole, Fz >= 0 and |Fx| <= friction Fz, as control constraints C(x) u <= d(x) of
+the solver.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from pinbal.body import Body
+from pinbal.contact import Contact
 from pinbal.criterion import Criterion
 from pinbal.dynamics import Dynamics
 from pinbal.lqr import upright_lqr
@@ -42,8 +48,12 @@ class BalanceProblem:
         self.lqr = upright_lqr(self.dynamics, self.criterion)
         self.x0 = pushed_state(body, push) if start is None else np.array(start, dtype=float)
         self.horizon = int(round(settings.horizon / dt))
-        self.u_lower = -body.tau_limit
-        self.u_upper = body.tau_limit
+        self.support = settings.support
+        self.contact = Contact(body, settings.friction) if settings.support == "contact" else None
+        self.u_lower = -body.tau_limit if self.contact is None else self.contact.u_lower
+        self.u_upper = body.tau_limit if self.contact is None else self.contact.u_upper
+        if self.contact is not None:  # C(x) u <= d(x) at one state: the solver's forward pass projects onto it
+            self.control_constraint = self.contact.constraint
         self.q_lower = body.q_lower + settings.limit_margin
         self.q_upper = body.q_upper - settings.limit_margin
 
@@ -67,7 +77,15 @@ class BalanceProblem:
         return Derivatives(
             fx=fx, fu=fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=None,
             terminal_lx=2.0 * P @ xs[-1], terminal_lxx=2.0 * P,
+            control_constraints=None if self.contact is None else self._contact_linearised(xs, us),
         )
+
+    def _contact_linearised(self, xs: np.ndarray, us: np.ndarray):
+        """(C, d, Cx) of the contact limits at the knots (``pinbal.solvers.boxddp.Derivatives``)."""
+        rows = [self.contact.constraint(x) for x in xs[:-1]]
+        C, d = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
+        Cx = np.array([self.contact.constraint_jacobian(x, u) for x, u in zip(xs[:-1], us)])
+        return C, d, Cx
 
     def constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
         """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf)."""

@@ -28,6 +28,7 @@ import signal
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +119,7 @@ def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT) 
 def run_task(body_name: str, foot: float, direction: int, out: Path, settings: BalanceSettings = DEFAULT) -> dict:
     """Library, exchange and the controllers for every grid push of one direction."""
     started = time.perf_counter()
-    folder = task_dir(out, body_name, foot, direction)
+    folder = task_dir(out, body_name, foot, direction, settings.support, settings.friction)
     folder.mkdir(parents=True, exist_ok=True)
     body = load_body(body_name, foot)
     pushes = grid_pushes(direction, settings)
@@ -155,7 +156,7 @@ def closed_loop(problem: BalanceProblem, controller: str, library: Library | Non
         law = linear_controller(problem.lqr.gain)
     else:
         law, details = _library_controller(problem, controller, library)
-    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
+    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon, contact=problem.contact)
     if controller.startswith("library"):
         details.update(library_trajectories=law.trajectories, distinct_knots_used=len(set(law.chosen)))
     summary = summarise(problem, controller, sim, without_stops(problem, law, sim), **details)
@@ -285,12 +286,14 @@ def figure_step(out: Path, results: list[dict]) -> list[Path]:
 
 
 def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_bar: bool = True,
-              figures: bool = True, bodies: tuple[str, ...] = ()) -> dict:
-    """The reproduction into ``out`` (module docstring): settings QUICK with ``quick``, else DEFAULT."""
+              figures: bool = True, bodies: tuple[str, ...] = (), support: str = "box",
+              friction: float = DEFAULT.friction) -> dict:
+    """The reproduction into ``out`` (module docstring): settings QUICK with ``quick``, else DEFAULT,
+    with the given support of the foot (``pinbal.contact``; the contact's results cached apart)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     remove_partial_files(out / "cache")  # left by a run killed without clean-up (SIGKILL)
-    settings = QUICK if quick else DEFAULT
+    settings = replace(QUICK if quick else DEFAULT, support=support, friction=friction)
     tasks = tasks_for(quick, bodies)
     jobs = jobs or os.cpu_count() or 1
     started = time.perf_counter()

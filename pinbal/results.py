@@ -69,6 +69,13 @@ class Summary:
     library_trajectories: int | None = None
     distinct_knots_used: int | None = None
     falls_without_stops: bool | None = None  # only when a stop engaged: does the same law fall without stops?
+    support: str | None = None  # "contact" when the foot is a real support (pinbal.contact); else the box
+    friction: float | None = None
+    cop_peak: float | None = None  # m from the ankle (signed), the centre of pressure farthest out
+    fz_min: float | None = None  # N, the smallest normal force
+    friction_peak: float | None = None  # the largest |Fx| / Fz
+    contact_failure: str | None = None  # lifts, slips, tips: why no supported torque existed (a fall)
+    plan_contact_violation: float | None = None  # the plan's largest contact constraint violation
 
     def as_dict(self) -> dict:
         """The summary as a JSON object (a table row), in field order, details given only."""
@@ -86,6 +93,8 @@ def summarise(problem: BalanceProblem, controller: str, sim: Simulation, free: S
     body = problem.body
     if free is not None:
         details["falls_without_stops"] = bool(free.falls)
+    if problem.contact is not None:  # the foot as a real support: its extremes over the closed loop
+        details.update(support="contact", friction=problem.contact.friction, **problem.contact.extremes(sim))
     return Summary(
         body=body.source, push=float(problem.push), foot_scale=body.foot_scale, controller=controller,
         cost=problem.cost(sim.xs, sim.us), falls=bool(sim.falls), ankle_saturated=sim.ankle_saturated,
@@ -148,9 +157,11 @@ def write_json(path: Path, data: dict) -> None:
     atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2) + "\n"))
 
 
-def task_dir(out: Path, body: str, foot: float, direction: int) -> Path:
-    """The cache folder of one ``pinbal reproduce`` task (body, foot scale, direction)."""
-    return Path(out) / "cache" / f"{body}_foot{foot:g}" / ("forward" if direction > 0 else "backward")
+def task_dir(out: Path, body: str, foot: float, direction: int, support: str = "box", friction: float = 0.8) -> Path:
+    """The cache folder of one ``pinbal reproduce`` task (body, foot scale, direction); the contact
+    support's results (``pinbal.contact``) apart from the box's, by friction."""
+    tag = "" if support == "box" else f"_contact_mu{friction:g}"
+    return Path(out) / "cache" / f"{body}_foot{foot:g}{tag}" / ("forward" if direction > 0 else "backward")
 
 
 def push_name(push: float) -> str:

@@ -53,13 +53,15 @@ def run_push(
                    "solver_reason": solution.reason, "optimized_cost": solution.cost,
                    "plan_violation": violation(problem, solution.xs, solution.us),
                    "iterations": int(solution.iterations)}
+        if problem.contact is not None:
+            details["plan_contact_violation"] = problem.contact.violation(solution.xs, solution.us)
     elif controller == "lqr":
         problem = BalanceProblem(body, push, settings)
         gains = np.broadcast_to(-problem.lqr.gain, (problem.horizon, body.nq, 2 * body.nq))
         law, details = linear_controller(problem.lqr.gain), {"iterations": 0}
     else:
         raise InputError(f"controller must be one of {CONTROLLERS}")
-    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon)
+    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon, contact=problem.contact)
     seconds = time.perf_counter() - started
     summary = summarise(problem, controller, sim, without_stops(problem, law, sim), **details, seconds=seconds)
     return Run(problem, controller, sim, np.asarray(gains), summary)
@@ -70,7 +72,7 @@ def without_stops(problem: BalanceProblem, law: Controller, sim: Simulation) -> 
     (does the stop save it?); None when no stop engaged."""
     if not sim.stops_reached:
         return None
-    return simulate(problem.dynamics, problem.x0, law, problem.horizon, stops=False)
+    return simulate(problem.dynamics, problem.x0, law, problem.horizon, stops=False, contact=problem.contact)
 
 
 def save_run(run: Run, folder: Path) -> None:

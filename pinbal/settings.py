@@ -34,6 +34,7 @@ BODY_SETTINGS = {  # the built-in bodies, urdf/<name>.urdf, and what each brings
     "four_link": BodySettings(velocity_weight=1.0),
 }
 BUILT_IN_BODIES = tuple(BODY_SETTINGS)
+SUPPORTS = ("box", "contact")  # how the foot meets the ground (BalanceSettings.support)
 
 
 @dataclass(frozen=True)
@@ -55,12 +56,18 @@ class BalanceSettings:
     exchange_iterations: int = 100  # of a promising exchange candidate's refinement
     max_sweeps: int = 3  # exchange sweeps of a library
     random_starts: int = 3  # random starts of a library
+    support: str = "box"  # the foot: "box" (the paper's static ankle limit) or "contact" (pinbal.contact)
+    friction: float = 0.8  # Coulomb coefficient of the foot on the ground, with the contact
 
     def __post_init__(self):
         if not (math.isfinite(self.time_step) and self.time_step > 0.0):
             raise InputError(f"time step {self.time_step} s must be positive")
         if not (math.isfinite(self.horizon) and self.horizon >= self.time_step):
             raise InputError(f"horizon {self.horizon} s must be at least one time step ({self.time_step} s)")
+        if self.support not in SUPPORTS:
+            raise InputError(f"support '{self.support}' is not one of {', '.join(SUPPORTS)}")
+        if not (math.isfinite(self.friction) and self.friction >= 0.0):
+            raise InputError(f"friction {self.friction} must be finite and non-negative")
         weight = self.velocity_weight
         if weight is not None and not (math.isfinite(weight) and weight >= 0.0):
             raise InputError(f"velocity weight {weight} must be finite and non-negative "

@@ -13,7 +13,15 @@ at rest on the ankle limit (it lies where it fell; the model has no ground to st
 leaves its limits at some step, or at the end of the horizon some joint is more than
 FALL_TOLERANCE from upright, or the trajectory diverged to a non-finite state. A balanced body is
 back near upright.
-"Saturated": the ankle torque reaches its limit (to 0.1 %) at some step.
+"Saturated": the ankle torque reaches its limit (to 0.1 %) at some step; with the contact, the
+centre of pressure reaches the toe or the heel (to 0.1 % of the distance from the ankle).
+
+With the foot as a real support (``contact``, ``pinbal.contact``), each step's commanded torque
+(clipped to the box) is projected onto the torques whose ground wrench keeps the contact (the
+solver's QP, ``pinbal.solvers.qp.project``). A state where no such torque exists is a fall, and
+the simulation stops there (the model no longer holds), its ``contact_failure`` naming why: the
+foot lifts (Fz >= Fz_min cannot hold), slips (|Fx| <= mu Fz) or tips (the CoP leaves the sole).
+The ground wrench applied at each step is kept (``wrenches``).
 """
 from __future__ import annotations
 
@@ -23,7 +31,9 @@ from typing import Callable
 import numpy as np
 
 from pinbal.body import Body
+from pinbal.contact import REASONS, Contact
 from pinbal.dynamics import Dynamics
+from pinbal.solvers.qp import InfeasibleQP, project
 
 FALL_TOLERANCE = 0.1  # rad
 SATURATION_FRACTION = 0.999
@@ -42,6 +52,8 @@ class Simulation:
     ankle_saturated: bool
     impulses: np.ndarray  # (N, n), the stops' impulses at each step (N m s)
     joint_names: tuple[str, ...]
+    wrenches: np.ndarray | None = None  # (N, 3) ground wrench (Fx, Fz, My) with the contact support
+    contact_failure: str | None = None  # "lifts", "slips", "tips" or "slips+tips": no feasible torque
 
     @property
     def stop_impulse(self) -> float:
@@ -83,27 +95,69 @@ def ankle_saturated(body: Body, us: np.ndarray) -> bool:
     return bool(np.max(np.abs(us[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
 
 
-def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int, stops: bool = True) -> Simulation:
+def cop_saturated(contact: Contact, wrenches: np.ndarray) -> bool:
+    """The centre of pressure of some applied wrench reaches the toe or the heel (to 0.1 %)."""
+    cop = np.array([contact.centre_of_pressure(w) for w in wrenches if np.all(np.isfinite(w))])
+    sole = contact.sole
+    return bool(np.any(cop >= SATURATION_FRACTION * sole.toe) or np.any(cop <= SATURATION_FRACTION * sole.heel))
+
+
+def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int, stops: bool = True,
+             contact: Contact | None = None) -> Simulation:
     """Run u_i = clip(controller(i, x_i)) from x0 for ``steps`` steps; ``stops=False`` leaves out
-    the joint stops (the plan's model: what the closed loop would do without them)."""
+    the joint stops (the plan's model: what the closed loop would do without them); ``contact``:
+    the foot as a real support (the module docstring)."""
     body, n = dynamics.body, dynamics.n
+    lower, upper = (-body.tau_limit, body.tau_limit) if contact is None else (contact.u_lower, contact.u_upper)
     xs = np.empty((steps + 1, 2 * n))
-    us = np.empty((steps, n))
+    us = np.zeros((steps, n))
     impulses = np.zeros((steps, n))
+    wrenches = None if contact is None else np.full((steps, 3), np.nan)
+    failure = None
     xs[0] = x0
     for i in range(steps):
         if tipped(body, xs[i]):  # fallen: it lies there, unactuated
             xs[i:] = np.concatenate((xs[i, :n], np.zeros(n)))
             xs[i:, 0] = np.clip(xs[i, 0], body.q_lower[0], body.q_upper[0])
-            us[i:] = 0.0
             break
-        us[i] = np.clip(controller(i, xs[i]), -body.tau_limit, body.tau_limit)
+        us[i] = np.clip(controller(i, xs[i]), lower, upper)
+        if contact is not None:
+            us[i], failure = supported_torque(contact, xs[i], us[i])
+            if failure is not None:  # the foot leaves its support: the model ends here
+                xs[i + 1:] = xs[i]
+                break
+            wrenches[i] = contact.wrench(xs[i, :n], xs[i, n:], us[i])
         if stops:
             xs[i + 1], impulses[i] = dynamics.physical_step(xs[i], us[i])
         else:
             xs[i + 1] = dynamics.step(xs[i], us[i])
     t = dynamics.dt * np.arange(steps + 1)
-    return Simulation(t, xs, us, falls(body, xs), ankle_saturated(body, us), impulses, body.joint_names)
+    saturated = ankle_saturated(body, us) if contact is None else cop_saturated(contact, wrenches)
+    return Simulation(t, xs, us, falls(body, xs) or failure is not None, saturated, impulses,
+                      body.joint_names, wrenches, failure)
+
+
+def supported_torque(contact: Contact, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, str | None]:
+    """The torque nearest to u (in the box) that keeps the contact at x, and None; or u and the
+    reason when none exists, the first of: "lifts" (no torque gives Fz >= Fz_min), "slips" (none
+    also keeps |Fx| <= mu Fz), "tips" (none also keeps the CoP on the sole), "slips+tips"."""
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+        return u, None  # a diverged closed loop: non-finite, it counts as falling (``pinbal.results``)
+    C, d = contact.constraint(x)
+    if np.all(C @ u <= d):
+        return u, None
+    try:
+        return project(u, contact.u_lower, contact.u_upper, C, d), None
+    except InfeasibleQP:
+        pass
+    reasons = np.array(REASONS)
+    for reason in ("lifts", "slips", "tips"):
+        rows = (reasons == "lifts") | (reasons == reason)
+        try:
+            project(u, contact.u_lower, contact.u_upper, C[rows], d[rows])
+        except InfeasibleQP:
+            return u, reason
+    return u, "slips+tips"
 
 
 def feedback_controller(xs: np.ndarray, us: np.ndarray, K: np.ndarray) -> Controller:

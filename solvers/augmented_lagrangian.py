@@ -61,6 +61,8 @@ class _Augmented:
         self.x0, self.horizon = problem.x0, problem.horizon
         self.u_lower, self.u_upper = problem.u_lower, problem.u_upper
         self.step = problem.step  # the constraints leave the dynamics alone (bound once: the rollouts' inner call)
+        if hasattr(problem, "control_constraint"):  # general control constraints (``boxddp``), kept as they are
+            self.control_constraint = problem.control_constraint
 
     def _shifted(self, xs, us):
         c = self.problem.constraints(xs, us)
@@ -85,7 +87,8 @@ class _Augmented:
             cross = np.einsum("kmu,km,kmx->kux", cu, active[:-1], cx[:-1])
             lux = cross if lux is None else lux + cross
         return Derivatives(fx=d.fx, fu=d.fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=lux,
-                           terminal_lx=d.terminal_lx + grad_x[-1], terminal_lxx=d.terminal_lxx + hess_x[-1])
+                           terminal_lx=d.terminal_lx + grad_x[-1], terminal_lxx=d.terminal_lxx + hess_x[-1],
+                           control_constraints=d.control_constraints)
 
 
 def violation(problem: Problem, xs: np.ndarray, us: np.ndarray) -> float:
