@@ -43,7 +43,7 @@ class Body:
     """
 
     name: str
-    source: str  # how to load it again: a built-in name or the URDF's absolute path
+    source: str  # how to load it again: a built-in or example-robot-data name, or the URDF's absolute path
     urdf_path: Path
     urdf_xml: str
     model: pin.Model
@@ -112,10 +112,10 @@ def load_body(body: str | Path, foot_scale: float = 1.0) -> Body:
         raise InputError(f"{path}: every joint must be a one-degree-of-freedom revolute joint")
     tau_limit = np.array(model.effortLimit, dtype=float)
     tau_limit[0] *= foot_scale
-    built_in = str(body) in BUILT_IN_BODIES
+    named = path != Path(body)  # a built-in or example-robot-data name, resolved by urdf_path_of
     return Body(
-        name=str(body) if built_in else path.stem,
-        source=str(body) if built_in else str(path.resolve()),
+        name=str(body) if named else path.stem,
+        source=str(body) if named else str(path.resolve()),
         urdf_path=path,
         urdf_xml=urdf.xml,
         model=model,
