@@ -1,5 +1,6 @@
 """example-robot-data humanoids reduced to sagittal chains (pinbal.sagittal), checked against the
 full models through Pinocchio: mass, centre of mass, gravity torques; the URDF, the CLI, balance."""
+import json
 import subprocess
 import sys
 
@@ -181,9 +182,10 @@ def test_body_name_is_reduced_once_into_the_cache(tmp_path):
     import os
 
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}
-    first = pinbal("lqr", "--body", "talos", "--push", "5", "--horizon", "1", "--quiet", env=env)
+    first = pinbal("lqr", "--body", "talos", "--push", "5", "--horizon", "1", "--quiet", "--json", "-", env=env)
     assert first.returncode == 0, first.stderr
-    assert "balances" in first.stdout and "no shoulder pitch joint" in first.stderr
+    assert "balances" in first.stderr and "no shoulder pitch joint" in first.stderr
+    assert json.loads(first.stdout)["body"] == "talos"  # the robot's name, not its cached URDF's path
     cached = list(tmp_path.glob("pinbal/sagittal-*/talos.urdf"))
     assert len(cached) == 1
     second = pinbal("lqr", "--body", "talos", "--push", "5", "--horizon", "1", "--quiet", env=env)
