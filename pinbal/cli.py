@@ -59,6 +59,7 @@ def _common_options(command):
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False, support="box", friction=DEFAULT.friction):
     from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
+    from pinbal.live_line import LiveLine
     from pinbal.results import write_json
     from pinbal.run import run_push, save_run
 
@@ -68,8 +69,9 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
                                    friction=friction)
         body = load_body(body_name, foot_scale)
-        progress = None if quiet else (lambda line: click.echo(f"  {line}", err=True))
-        run = run_push(body, push, controller, settings, progress)
+        with LiveLine() as live:
+            progress = None if quiet else live.line
+            run = run_push(body, push, controller, settings, progress, None if quiet else live.status)
     except (PinbalError, SolverError) as error:
         if debug:
             traceback.print_exc()
@@ -166,14 +168,38 @@ def cli(context):
 @cli.command()
 @_common_options
 def solve(**options):
-    """Optimal balance after a push, by box-DDP (escaping local minima by continuation)."""
+    """Optimal balance after a push, by box-DDP (escaping local minima by continuation).
+
+    Climbs a ladder of pushes (2.5 N s apart) up to --push, screening several initial guesses
+    at each rung, with the joint bounds as constraints; then simulates the plan's feedback law
+    on the body with its joint stops. Seconds for small pushes, up to a few minutes for large
+    pushes on the four-link body. Progress goes to stderr (a live line on a terminal).
+
+    \b
+    Examples:
+      pinbal solve --body two_link --push 20                  # the hip strategy
+      pinbal solve --body four_link --push 10 --foot-scale 0.5 --out out/four10
+      pinbal solve --body two_link --push 15 --support contact --friction 0.6
+      pinbal solve --body my_robot.urdf --push 8 --json -      # summary as JSON on stdout
+    """
     _run("ddp", **options)
 
 
 @cli.command()
 @_common_options
 def lqr(**options):
-    """The LQR baseline: same criterion linearised at upright, torques clipped to the limits."""
+    """The LQR baseline: same criterion linearised at upright, torques clipped to the limits.
+
+    No optimization: the gain G of the Riccati equation of the model linearised at upright,
+    u = clip(-G x), simulated on the nonlinear body with its joint stops (the summary says
+    when a stop caught it). Runs in about a second.
+
+    \b
+    Examples:
+      pinbal lqr --body two_link --push 20                    # falls where solve balances
+      pinbal lqr --body four_link --push -10 --foot-scale 0.5 --json lqr.json
+      pinbal lqr --body two_link --push 15 --support contact  # torques projected on the contact
+    """
     _run("lqr", **options)
 
 

@@ -113,23 +113,38 @@ def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
     return guesses
 
 
-def warm_solve(problem: BalanceProblem, guess: Guess, start: Solution | None, iterations: int) -> Solution:
+def warm_solve(
+    problem: BalanceProblem, guess: Guess, start: Solution | None, iterations: int,
+    callback: Callable[[int, float], None] | None = None,
+) -> Solution:
     """The constrained solve from ``guess``, with the multipliers and penalty of ``start`` (a
-    neighbour's or an earlier solve's solution) when it has them."""
+    neighbour's or an earlier solve's solution) when it has them; ``callback(iteration, cost)``
+    after each DDP iteration."""
     warm = {"multipliers": start.multipliers, "penalty": start.penalty} if getattr(start, "multipliers", None) is not None else {}
-    return solve_constrained(problem, guess, max_iterations=iterations, **warm)
+    return solve_constrained(problem, guess, max_iterations=iterations, callback=callback, **warm)
+
+
+Watch = Callable[[str], Callable[[int, float], None]]  # a solve's name -> the callback of its DDP iterations
+
+
+def _watched(watch: Watch | None, name: str) -> Callable[[int, float], None] | None:
+    return None if watch is None else watch(name)
 
 
 NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_guess}
 
 
-def _screen(problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None) -> dict[str, Solution]:
+def _screen(
+    problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None, watch: Watch | None = None,
+) -> dict[str, Solution]:
     iterations = problem.settings.screen_iterations
-    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, iterations)
+    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, iterations,
+                                 _watched(watch, f"screening the {name} guess"))
                 for name, guess in guesses.items()}
     if "lqr plan" in guesses:
         screened["lqr plan, stiff"] = solve_constrained(problem, guesses["lqr plan"], penalty=STIFF_PENALTY,
-                                                        max_iterations=iterations)
+                                                        max_iterations=iterations,
+                                                        callback=_watched(watch, "screening the lqr plan, stiff guess"))
     return screened
 
 
@@ -143,46 +158,50 @@ def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float
 
 
 def best_of(
-    problem: BalanceProblem, previous: Solution | None, explore: bool
+    problem: BalanceProblem, previous: Solution | None, explore: bool, watch: Watch | None = None,
 ) -> tuple[str, Solution, int]:
     """Screen the neighbour's guesses and the LQR (and, if ``explore``, the pulses when all
     fall), refine each one that does not fall to convergence (the best one when all fall, a few
     iterations only) and keep the best. Returns the winning seed, its solution and the number of
-    solves."""
+    solves. ``watch`` observes every solve's iterations."""
     guesses = {"lqr": lqr_guess(problem), "lqr plan": lqr_plan_guess(problem)}
     if previous is not None:
         guesses.update({name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()})
-    screened = _screen(problem, guesses, previous)
+    screened = _screen(problem, guesses, previous, watch)
     if explore and all(rank(problem, s)[0] for s in screened.values()):
-        screened.update(_screen(problem, pulse_seeds(problem), None))
+        screened.update(_screen(problem, pulse_seeds(problem), None, watch))
     solves = len(screened)
     standing = {name: s for name, s in screened.items() if not rank(problem, s)[0]}
     if not standing:  # the caller halves the step instead; a last resort gets a few more iterations
         name = min(screened, key=lambda key: rank(problem, screened[key]))
         best = screened[name]
         if explore and not best.converged:
-            best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations)
+            best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations,
+                              _watched(watch, f"all fall: more iterations for the {name} guess"))
             solves += 1
         return name, best, solves
     for name, candidate in standing.items():
         if not candidate.converged:
-            standing[name] = warm_solve(problem, states_guess(candidate), candidate, problem.settings.refine_iterations)
+            standing[name] = warm_solve(problem, states_guess(candidate), candidate, problem.settings.refine_iterations,
+                                        _watched(watch, f"refining the {name} guess (it balances)"))
             solves += 1
     name = min(standing, key=lambda key: rank(problem, standing[key]))
     return name, standing[name], solves
 
 
-def beyond_limit(problem: BalanceProblem, previous: Solution) -> tuple[str, Solution, int]:
+def beyond_limit(problem: BalanceProblem, previous: Solution, watch: Watch | None = None) -> tuple[str, Solution, int]:
     """The cheap search of a rung beyond one without a plan (the module docstring)."""
     guesses = {name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()}
     guesses["lqr plan"] = lqr_plan_guess(problem)
     iterations = problem.settings.screen_iterations
-    screened = {name: warm_solve(problem, guess, previous if name in NEIGHBOUR_GUESSES else None, iterations)
+    screened = {name: warm_solve(problem, guess, previous if name in NEIGHBOUR_GUESSES else None, iterations,
+                                 _watched(watch, f"screening the {name} guess"))
                 for name, guess in guesses.items()}
     name = min(screened, key=lambda key: rank(problem, screened[key]))
     best = screened[name]
     if not best.converged:
-        best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations)
+        best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations,
+                          _watched(watch, f"refining the {name} guess"))
     return name, best, len(screened) + 1
 
 
@@ -194,8 +213,31 @@ def ladder(push: float, step: float = DEFAULT.grid_step) -> list[float]:
     return rungs
 
 
+def _rung_watch(live: Callable[[str], None] | None, label: str, started: float) -> Watch | None:
+    """The live line of one rung's solves: the rung, the solve, its iteration and cost, the time."""
+    if live is None:
+        return None
+
+    def watch(name: str) -> Callable[[int, float], None]:
+        def iteration(count: int, cost: float) -> None:
+            live(f"{label}: {name}, iteration {count}, cost {cost:.4f}, {time.perf_counter() - started:.1f} s")
+        return iteration
+    return watch
+
+
+def _verdict(rung: float, solution: Solution, seed: str, count: int, ranked: tuple, halve_to: float | None) -> str:
+    """The progress line of a solved rung: falls or balances, the plan's cost, the winning guess."""
+    solution_falls, infeasible, _ = ranked
+    verdict = "falls" if solution_falls else "balances" + (" (bounds not met)" if infeasible else "")
+    line = f"{rung:+.3f} N s: {verdict}, plan cost {solution.cost:.4f} from the {seed} guess, {count} solves"
+    if halve_to is not None:
+        line += f"; it balanced at the last rung, so halving the step to {halve_to:+.3f} N s"
+    return line
+
+
 def ladder_solutions(
     body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
+    live: Callable[[str], None] | None = None,
 ) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
     """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
     accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
@@ -204,7 +246,8 @@ def ladder_solutions(
     When a rung falls after a balanced one, the step is halved (up to MAX_HALVINGS times) and
     the rungs in between are solved (and yielded) first, so the continuation can follow a
     strategy whose basin narrows. Once a rung of ``rungs`` has no plan, the later ones get the
-    cheap search ``beyond_limit``."""
+    cheap search ``beyond_limit``. ``progress`` gets a line as each rung starts and ends;
+    ``live`` a status line at every DDP iteration (rewritten in place by ``pinbal solve``)."""
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
     halvings, limit_passed, grid = 0, False, set(rungs)
@@ -213,25 +256,25 @@ def ladder_solutions(
         rung = pending.pop(0)
         problem = BalanceProblem(body, rung, settings)
         can_halve = previous is not None and not (previous_falls or limit_passed) and halvings < MAX_HALVINGS
+        label = f"{rung:+.3f} N s (rung {done + 1}/{done + len(pending) + 1}"
         if progress is not None:
-            where = f"rung {done + 1}/{done + len(pending) + 1}, {time.perf_counter() - started:.1f} s"
             how = ("the cheap search beyond the last push without a plan" if limit_passed else
                    "screening the LQR, the LQR plan" + (" and the neighbour's two guesses" if previous is not None else ""))
-            progress(f"{rung:+.3f} N s ({where}): {how}")
+            progress(f"{label}, {time.perf_counter() - started:.1f} s): {how}")
+        watch = _rung_watch(live, label + ")", started)
         if limit_passed:
-            seed, solution, count = beyond_limit(problem, previous)
+            seed, solution, count = beyond_limit(problem, previous, watch)
         else:
-            seed, solution, count = best_of(problem, previous, explore=not can_halve)
+            seed, solution, count = best_of(problem, previous, explore=not can_halve, watch=watch)
         solves += count
-        solution_falls, infeasible, _ = rank(problem, solution)  # a non-finite trajectory falls
+        ranked = rank(problem, solution)  # a non-finite trajectory falls
+        solution_falls, infeasible, _ = ranked
+        halve_to = 0.5 * (previous_push + rung) if solution_falls and can_halve else None
         if progress is not None:
-            verdict = "falls" if solution_falls else "balances" + (" (bounds not met)" if infeasible else "")
-            progress(f"{rung:+.3f} N s: {verdict}, plan cost {solution.cost:.4f} from the {seed} guess, {count} solves"
-                     + (f"; halving the step to {0.5 * (previous_push + rung):+.3f} N s" if solution_falls and can_halve else ""))
-        if solution_falls and can_halve:
+            progress(_verdict(rung, solution, seed, count, ranked, halve_to))
+        if halve_to is not None:
             halvings += 1
-            pending.insert(0, rung)
-            pending.insert(0, 0.5 * (previous_push + rung))
+            pending[:0] = [halve_to, rung]
             continue
         previous, previous_push, previous_falls, done = solution, rung, solution_falls, done + 1
         limit_passed = limit_passed or ((solution_falls or infeasible) and rung in grid)
@@ -241,9 +284,11 @@ def ladder_solutions(
 
 def solve_push(
     body: Body, push: float, settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
+    live: Callable[[str], None] | None = None,
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
-    (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``)."""
-    accepted = list(ladder_solutions(body, ladder(push, settings.grid_step), settings, progress))
+    (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``;
+    ``progress`` and ``live`` as there)."""
+    accepted = list(ladder_solutions(body, ladder(push, settings.grid_step), settings, progress, live))
     _rung, problem, solution, seed, _solves = accepted[-1]
     return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))

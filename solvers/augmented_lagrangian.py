@@ -101,11 +101,12 @@ def violation(problem: Problem, xs: np.ndarray, us: np.ndarray) -> float:
 def solve_constrained(
     problem: Problem, guess: Guess | None = None, multipliers: np.ndarray | None = None,
     penalty: float = PENALTY_START, tolerance: float = 1e-7, max_iterations: int = 300,
-    max_outer: int = MAX_OUTER, inner_tolerance: float = 1e-9,
+    max_outer: int = MAX_OUTER, inner_tolerance: float = 1e-9, callback=None,
 ) -> ConstrainedSolution:
     """Minimise J subject to c <= 0 and the control box from ``guess``, warm-started from
     ``multipliers`` and ``penalty`` (zero and PENALTY_START by default); ``max_iterations``
-    bounds the inner iterations over all outer ones."""
+    bounds the inner iterations over all outer ones. ``callback(iteration, augmented cost)`` is
+    called after every accepted inner iteration, counted over all outer ones."""
     solution, total, previous_violation, stalls = None, 0, np.inf, 0
     outer, reason, converged = 0, "outer iteration limit", False
     for outer in range(1, max_outer + 1):
@@ -115,7 +116,9 @@ def solve_constrained(
                                         np.zeros((problem.horizon, len(problem.u_lower)))).shape
             multipliers = np.zeros(shape)
         augmented = _Augmented(problem, multipliers, penalty)
-        solution = solve(augmented, guess, max_iterations=max(1, max_iterations - total), tolerance=inner_tolerance)
+        inner = None if callback is None else (lambda i, cost, done=total: callback(done + i, cost))
+        solution = solve(augmented, guess, max_iterations=max(1, max_iterations - total), tolerance=inner_tolerance,
+                         callback=inner)
         total += solution.iterations
         if not np.all(np.isfinite(solution.xs)):
             reason = solution.reason
