@@ -59,6 +59,7 @@ class Body:
 
     @property
     def nq(self) -> int:
+        """The number of joints (all revolute: one coordinate each)."""
         return self.model.nq
 
 

@@ -42,6 +42,8 @@ def _trajectory(out: Path, body: str, foot: float, push: float, controller: str 
 
 
 def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | None:
+    """Joint angles (top) and torques (bottom) against time, one column a joint, every balanced
+    forward push of the optimized controller; None when none balances."""
     rows = [r for r in select_rows(results, body, foot, "ddp", 1) if not r["falls"]]  # the paper plots balances
     if not rows:
         return None
@@ -55,7 +57,7 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
         style = "-" if abs(row["push"]) < switch else "--"
         colour = cmap(abs(row["push"]) / largest)
         label = f"{row['push']:g} N s" + (" (falls)" if row["falls"] else "")
-        for j, joint in enumerate(joints):
+        for j in range(len(joints)):
             axes[0, j].plot(t, q[:, j], style, color=colour, label=label)
             axes[1, j].plot(t[:-1], tau[:, j], style, color=colour, label=label)
     for j, joint in enumerate(joints):
@@ -64,12 +66,15 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
         axes[1, j].set_ylabel(f"{joint} torque (N m)")
         axes[1, j].set_xlabel("time (s)")
     axes[0, -1].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{body}, foot x{foot:g}, balanced forward pushes (optimized; solid: below the first non-ankle strategy, dashed: from it)")
+    fig.suptitle(f"{body}, foot x{foot:g}, balanced forward pushes "
+                 "(optimized; solid: below the first non-ankle strategy, dashed: from it)")
     fig.tight_layout()
     return _save(fig, Path(out) / "figures" / f"{body}_foot{foot:g}_trajectories.png")
 
 
 def displacement_figure(out: Path, results, body: str) -> Path | None:
+    """The signed peak displacement of each joint against push, both feet, optimized and LQR
+    (the paper's Figs. 5, 11, 15, 16), falls marked; None for a body without rows."""
     feet = sorted({res["foot"] for res in results if res["body"] == body}, reverse=True)
     if not feet:
         return None
@@ -80,7 +85,7 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
         for controller, style in (("ddp", "-"), ("lqr", ":")):
             rows = select_rows(results, body, foot, controller)
             pushes = np.array([r["push"] for r in rows])
-            for j, joint in enumerate(joints):
+            for j in range(len(joints)):
                 peak = np.array([r["q_max"][j] if abs(r["q_max"][j]) >= abs(r["q_min"][j]) else r["q_min"][j]
                                  for r in rows])
                 fell = np.array([r["falls"] for r in rows])
@@ -145,6 +150,8 @@ def _segments(body, q):
 
 
 def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | None:
+    """Stick-figure strobes of the largest balanced push in each direction, the foot drawn
+    (Figs. 1, 6, 12, 13, 17), and each as an HTML strobe page beside it; None when no push balances."""
     panels = []
     for direction in (1, -1):
         rows = [r for r in select_rows(results, body_name, foot, "ddp", direction) if not r["falls"]]
@@ -190,6 +197,7 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
 
 
 def write_figures(out: Path, results) -> list[Path]:
+    """Every figure of the module docstring into out/figures; the paths written."""
     paths = []
     for body in sorted({r["body"] for r in results}):
         paths.append(displacement_figure(out, results, body))

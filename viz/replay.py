@@ -110,9 +110,11 @@ class Extent:
     zmax: float
 
     def shifted(self, dx: float, dz: float = 0.0) -> Extent:
+        """The extent moved by (dx, dz), m."""
         return Extent(self.xmin + dx, self.xmax + dx, self.zmin + dz, self.zmax + dz)
 
     def union(self, other: Extent) -> Extent:
+        """The smallest extent holding both."""
         return Extent(min(self.xmin, other.xmin), max(self.xmax, other.xmax),
                       min(self.zmin, other.zmin), max(self.zmax, other.zmax))
 
