@@ -12,6 +12,9 @@ The plan's model has no joint stops: the optimizer keeps the joint bounds as con
 (``pinbal.problem``). The simulation's model (``physical_step``) adds the body's physical limits,
 the inelastic stops of ``pinbal.joint_stops``: v+ = P(q, v_f) where the free step would pass a
 limit, and it reports the stops' impulses.
+
+``rollout`` runs the plan's model compiled (``pinbal.compiled_chain``), for bodies whose compiled ABA
+agrees with Pinocchio's (``compiled`` is then True).
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.body import Body
+from pinbal.compiled_chain import closed_loop_rollout, compiled_chain
 from pinbal.joint_stops import JointStops
 from pinbal.settings import TIME_STEP
 
@@ -37,6 +41,8 @@ class Dynamics:
         self.n = body.nq
         self.stops = JointStops(body, dt)
         self._model, self._data = body.model, body.model.createData()
+        self._chain = compiled_chain(body.model)
+        self.compiled = self._chain is not None
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """a = ABA(q, v, tau), the joint accelerations (n,)."""
@@ -49,6 +55,14 @@ class Dynamics:
         q, v = x[:n], x[n:]
         v_next = v + dt * pin.aba(self._model, self._data, q, v, u)  # pin.aba: an (n,) array
         return np.concatenate((q + dt * v_next, v_next))
+
+    def rollout(self, x0, u_ff, K, xs_ref, offsets, lower, upper) -> tuple[np.ndarray, np.ndarray]:
+        """Compiled: from x_0 = x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i), lower, upper) and
+        x_{i+1} = step(x_i, u_i) - offsets_i; returns xs (N+1, 2n), us (N, n)."""
+        xs, us = np.empty((len(u_ff) + 1, 2 * self.n)), np.empty((len(u_ff), self.n))
+        as_floats = [np.ascontiguousarray(a, dtype=float) for a in (x0, u_ff, K, xs_ref, offsets, lower, upper)]
+        closed_loop_rollout(self._chain, self.dt, *as_floats, xs, us)
+        return xs, us
 
     def physical_step(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One step stopped at the joint limits, and the stops' impulses (n,; N m s, zero where

@@ -54,12 +54,18 @@ class BalanceProblem:
         self.u_upper = body.tau_limit if self.contact is None else self.contact.u_upper
         if self.contact is not None:  # C(x) u <= d(x) at one state: the solver's forward pass projects onto it
             self.control_constraint = self.contact.constraint
+        elif self.dynamics.compiled:  # the solver's rollouts in one compiled call (pinbal.compiled_chain)
+            self.closed_loop_rollout = self._compiled_rollout
         self.q_lower = body.q_lower + settings.limit_margin
         self.q_upper = body.q_upper - settings.limit_margin
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """x+ = f(x, u), the plan's model (``pinbal.dynamics``)."""
         return self.dynamics.step(x, u)
+
+    def _compiled_rollout(self, u_ff, K, xs_ref, offsets):
+        """pinbal.solvers.boxddp's closed-loop rollout hook, with the control box."""
+        return self.dynamics.rollout(self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
 
     def terminal_cost(self, x: np.ndarray) -> float:
         """The LQR value x'Px."""

@@ -63,6 +63,8 @@ class _Augmented:
         self.step = problem.step  # the constraints leave the dynamics alone (bound once: the rollouts' inner call)
         if hasattr(problem, "control_constraint"):  # general control constraints (``boxddp``), kept as they are
             self.control_constraint = problem.control_constraint
+        if hasattr(problem, "closed_loop_rollout"):  # the compiled rollouts (``boxddp``), of the same dynamics
+            self.closed_loop_rollout = problem.closed_loop_rollout
 
     def _shifted(self, xs, us):
         c = self.problem.constraints(xs, us)

@@ -47,6 +47,11 @@ each trial control onto them and the box (the same QP: the constrained analogue 
 rejecting trials that break them instead would refuse every step along an active constraint that
 is nonlinear in x, whose linearisation the trial breaks at second order).
 
+A problem may supply the rollout compiled: ``closed_loop_rollout(u_ff, K, xs_ref, offsets)`` ->
+(xs, us), from x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)) to the box and x_{i+1} = f(x_i, u_i) -
+offsets_i (all arguments arrays); the rollouts and trials then take one call instead of a step()
+call per knot. Problems with general control constraints must not supply it.
+
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve (or a knot's QP with general
 constraints: unsolved, or infeasible, no control meets them), stops the solve and returns a Solution with ``converged=False`` and the reason
@@ -143,19 +148,31 @@ class Guess:
 
 def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
     """Simulate the guess from x0, controls clipped to the box."""
-    n_steps = problem.horizon
-    xs = np.empty((n_steps + 1, len(problem.x0)))
-    us = np.empty((n_steps, len(problem.u_lower)))
+    return _closed_loop(problem, guess.us[: problem.horizon], guess.K, guess.xs, None)
+
+
+def _closed_loop(problem: Problem, u_ff, K, xs_ref, offsets):
+    """From x^_0 = x0: u^_i = clip(u_ff_i + K_i (x^_i - xs_ref_i)) (no feedback for K None), projected
+    onto the general control constraints if any, x^_{i+1} = f(x^_i, u^_i) - offsets_i (None: zero).
+    The problem's compiled ``closed_loop_rollout`` where it supplies one (module docstring)."""
+    compiled = getattr(problem, "closed_loop_rollout", None)
+    if compiled is not None:
+        nu, nx = u_ff.shape[1], len(problem.x0)
+        zero_gains = K is None
+        return compiled(u_ff, np.zeros((len(u_ff), nu, nx)) if zero_gains else K,
+                        np.zeros((len(u_ff), nx)) if zero_gains else xs_ref,
+                        np.zeros((len(u_ff), nx)) if offsets is None else offsets)
+    xs = np.empty((len(u_ff) + 1, len(problem.x0)))
+    us = np.empty_like(u_ff, dtype=float)
     xs[0] = problem.x0
+    lower, upper, step = problem.u_lower, problem.u_upper, problem.step
     constraint = getattr(problem, "control_constraint", None)
-    for i in range(n_steps):
-        u = guess.us[i]
-        if guess.K is not None:
-            u = u + guess.K[i] @ (xs[i] - guess.xs[i])
-        _clip_into(u, problem.u_lower, problem.u_upper, us[i])
+    for i, u in enumerate(u_ff):
+        _clip_into(u if K is None else u + K[i] @ (xs[i] - xs_ref[i]), lower, upper, us[i])
         if constraint is not None:
             us[i] = _feasible(problem, constraint, xs[i], us[i])
-        xs[i + 1] = problem.step(xs[i], us[i])
+        x_next = step(xs[i], us[i])
+        xs[i + 1] = x_next if offsets is None else x_next - offsets[i]
     return xs, us
 
 
@@ -424,20 +441,8 @@ def _clip_into(u, lower, upper, out):
 
 
 def _forward(problem: Problem, xs, us, gaps, k, K, alpha):
-    new_xs = np.empty_like(xs)
-    new_us = np.empty_like(us)
-    new_xs[0] = problem.x0
-    feedforward = us + alpha * k
-    remaining = (1.0 - alpha) * gaps if alpha != 1.0 else None  # x - 0 d = x
-    lower, upper, step = problem.u_lower, problem.u_upper, problem.step
-    constraint = getattr(problem, "control_constraint", None)
-    for i, (u_ff, K_i, x) in enumerate(zip(feedforward, K, xs)):
-        _clip_into(u_ff + K_i @ (new_xs[i] - x), lower, upper, new_us[i])
-        if constraint is not None:
-            new_us[i] = _feasible(problem, constraint, new_xs[i], new_us[i])
-        x_next = step(new_xs[i], new_us[i])
-        new_xs[i + 1] = x_next if remaining is None else x_next - remaining[i]
-    return new_xs, new_us
+    """The trial of step size alpha (module docstring)."""
+    return _closed_loop(problem, us + alpha * k, K, xs, (1.0 - alpha) * gaps if alpha != 1.0 else None)
 
 
 def _gap_reduction(alpha, gaps, Vx, Vxx, dxs) -> float:

@@ -1,0 +1,235 @@
+"""The plan's free dynamics compiled (numba): the articulated-body algorithm (ABA, Featherstone 2008,
+ch. 7) of a tree of revolute joints, and box-DDP's closed-loop rollout on its semi-implicit Euler
+step (``pinbal.dynamics``), so that a rollout is one compiled call instead of a Pinocchio call per knot.
+
+Spatial vectors in Pinocchio's order: motion m = (v, w), force f = (f, n). Joint i turns about the
+unit axis a_i (motion subspace S_i = (0, a_i)) at the placement (R_i, p_i) in its parent's frame; at
+angle q_i its frame is (R_i Rot(a_i, q_i), p_i), and X_i = [[E, -E [p_i]x], [0, E]] with
+E = (R_i Rot(a_i, q_i))' maps the parent's motion coordinates to joint i's. With a_root = -gravity:
+
+    root to tips:  v_i = X_i v_p + S_i qd_i,   c_i = v_i x S_i qd_i,   pA_i = v_i x* I_i v_i
+    tips to root:  U_i = IA_i S_i,   D_i = S_i'U_i + armature_i,   u_i = tau_i - S_i'pA_i,
+                   IA_p += X_i'Ia_i X_i,   pA_p += X_i'(pA_i + Ia_i c_i + U_i u_i / D_i),   Ia_i = IA_i - U_i U_i'/D_i
+    root to tips:  a'_i = X_i a_p + c_i,   qdd_i = (u_i - U_i'a'_i) / D_i,   a_i = a'_i + S_i qdd_i
+
+Pinocchio stays the reference: ``compiled_chain`` returns the model's arrays only for revolute
+joints, and only after the compiled ABA agrees with ``pinocchio.aba`` at random states.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+CHECK_STATES, CHECK_TOLERANCE = 20, 1e-12  # relative to 1 + |a|, the largest acceleration
+
+
+def compiled_chain(model: pin.Model) -> tuple | None:
+    """The model's arrays for ``aba`` and ``closed_loop_rollout``: (parents, rotations, translations,
+    axes, inertias, armature, base acceleration); None (with a warning for a mismatch) where the
+    model is not a tree of revolute joints or the compiled ABA disagrees with Pinocchio's."""
+    joints = list(model.joints)[1:]
+    if not joints or any(joint.shortname() not in REVOLUTE or joint.idx_q != i for i, joint in enumerate(joints)):
+        return None
+    axes = []
+    for joint in joints:
+        data = joint.createData()
+        joint.calc(data, np.zeros(1))
+        motion = np.asarray(data.S).reshape(6)
+        if np.any(motion[:3] != 0.0) or abs(np.linalg.norm(motion[3:]) - 1.0) > 1e-15:
+            return None
+        axes.append(motion[3:])
+    placements = list(model.jointPlacements)[1:]
+    chain = (np.array(model.parents[1:], dtype=np.int64) - 1,
+             np.array([p.rotation for p in placements]), np.array([p.translation for p in placements]),
+             np.array(axes), np.array([inertia.matrix() for inertia in list(model.inertias)[1:]]),
+             np.array(model.armature, dtype=float), -np.asarray(model.gravity.vector, dtype=float))
+    worst = largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES)
+    if not worst <= CHECK_TOLERANCE:
+        warnings.warn(f"the compiled dynamics differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
+                      stacklevel=2)
+        return None
+    return chain
+
+
+def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
+    """max |a - a_pinocchio| / (1 + |a_pinocchio|) over random states: q uniform on [-pi, pi],
+    v and tau normal (scale 3 rad/s, and the effort limits)."""
+    n, data, worst = model.nq, model.createData(), 0.0
+    qdd, work = np.empty(n), workspace(n)
+    for _ in range(states):
+        q, v = rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 3.0, n)
+        tau = rng.normal(0.0, 1.0, n) * np.maximum(np.asarray(model.effortLimit), 1.0)
+        reference = np.asarray(pin.aba(model, data, q, v, tau))
+        aba(chain, q, v, tau, work, qdd)
+        worst = max(worst, float(np.max(np.abs(qdd - reference)) / (1.0 + np.max(np.abs(reference)))))
+    return worst
+
+
+@njit(cache=True)
+def workspace(n):
+    """ABA's work arrays for n joints: X, v, c, IA, pA, U, D, u, a (per joint), then Ia, a 6-vector,
+    pa and a 6 x 6 scratch."""
+    return (np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6)), np.empty((n, 6)),
+            np.empty((n, 6)), np.empty(n), np.empty(n), np.empty((n, 6)), np.empty((6, 6)), np.empty(6),
+            np.empty(6), np.empty((6, 6)))
+
+
+@njit(cache=True)
+def _motion_transform(rotation, translation, axis, angle, X):
+    """X = [[E, -E [p]x], [0, E]], E = (R Rot(axis, angle))' with Rot by Rodrigues' formula, into X."""
+    s, c = np.sin(angle), np.cos(angle)
+    a, r = axis, 1.0 - c
+    turn = ((c + a[0] * a[0] * r, a[0] * a[1] * r - a[2] * s, a[0] * a[2] * r + a[1] * s),
+            (a[0] * a[1] * r + a[2] * s, c + a[1] * a[1] * r, a[1] * a[2] * r - a[0] * s),
+            (a[0] * a[2] * r - a[1] * s, a[1] * a[2] * r + a[0] * s, c + a[2] * a[2] * r))
+    X[:] = 0.0
+    for row in range(3):
+        for col in range(3):
+            e = 0.0  # E[row, col] = (R Rot)[col, row]
+            for m in range(3):
+                e += rotation[col, m] * turn[m][row]
+            X[row, col] = X[row + 3, col + 3] = e
+    p = translation
+    for row in range(3):  # -E [p]x: column j of [p]x is p x e_j
+        X[row, 3] = -(X[row, 1] * p[2] - X[row, 2] * p[1])
+        X[row, 4] = -(X[row, 2] * p[0] - X[row, 0] * p[2])
+        X[row, 5] = -(X[row, 0] * p[1] - X[row, 1] * p[0])
+
+
+@njit(cache=True)
+def _cross(a, b, out):
+    """out = a x b (3-vectors)."""
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def _times(A, x, out, transposed):
+    """out = A x, or A'x (6 x 6 by 6)."""
+    for r in range(6):
+        s = 0.0
+        for c in range(6):
+            s += (A[c, r] if transposed else A[r, c]) * x[c]
+        out[r] = s
+
+
+@njit(cache=True)
+def _add_congruence(X, Ia, out, work):
+    """out += X' Ia X (6 x 6); work: a 6 x 6 array."""
+    for r in range(6):
+        for c in range(6):
+            s = 0.0
+            for m in range(6):
+                s += Ia[r, m] * X[m, c]
+            work[r, c] = s
+    for r in range(6):
+        for c in range(6):
+            s = 0.0
+            for m in range(6):
+                s += X[m, r] * work[m, c]
+            out[r, c] += s
+
+
+@njit(cache=True)
+def _root_to_tips(chain, q, v, work):
+    """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring)."""
+    parents, rotations, translations, axes, inertias = chain[0], chain[1], chain[2], chain[3], chain[4]
+    X, vel, bias, IA, pA, h = work[0], work[1], work[2], work[3], work[4], work[10]
+    w, t = np.empty(3), np.empty(3)
+    for i in range(len(q)):
+        _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
+        if parents[i] < 0:
+            vel[i] = 0.0
+        else:
+            _times(X[i], vel[parents[i]], vel[i], False)
+        for m in range(3):
+            w[m] = axes[i, m] * v[i]
+            vel[i, 3 + m] += w[m]
+        _cross(vel[i, :3], w, bias[i, :3])  # c = v x (0, w) = (v_lin x w, v_ang x w)
+        _cross(vel[i, 3:], w, bias[i, 3:])
+        IA[i] = inertias[i]
+        _times(inertias[i], vel[i], h, False)
+        _cross(vel[i, 3:], h[:3], pA[i, :3])  # v x* h = (v_ang x h_lin, v_ang x h_ang + v_lin x h_lin)
+        _cross(vel[i, 3:], h[3:], pA[i, 3:])
+        _cross(vel[i, :3], h[:3], t)
+        pA[i, 3:] += t
+
+
+@njit(cache=True)
+def _tips_to_root(chain, tau, work):
+    """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring)."""
+    parents, axes, armature = chain[0], chain[3], chain[5]
+    X, bias, IA, pA, U, D, u, Ia, pa = work[0], work[2], work[3], work[4], work[5], work[6], work[7], \
+        work[9], work[11]
+    for i in range(len(tau) - 1, -1, -1):
+        a = axes[i]
+        for r in range(6):
+            U[i, r] = IA[i, r, 3] * a[0] + IA[i, r, 4] * a[1] + IA[i, r, 5] * a[2]
+        D[i] = a[0] * U[i, 3] + a[1] * U[i, 4] + a[2] * U[i, 5] + armature[i]
+        u[i] = tau[i] - (a[0] * pA[i, 3] + a[1] * pA[i, 4] + a[2] * pA[i, 5])
+        p = parents[i]
+        if p < 0:
+            continue
+        for r in range(6):
+            for c in range(6):
+                Ia[r, c] = IA[i, r, c] - U[i, r] * U[i, c] / D[i]
+        _times(Ia, bias[i], pa, False)
+        for r in range(6):
+            pa[r] += pA[i, r] + U[i, r] * (u[i] / D[i])
+        _add_congruence(X[i], Ia, IA[p], work[12])
+        _times(X[i], pa, work[10], True)
+        pA[p] += work[10]
+
+
+@njit(cache=True)
+def aba(chain, q, v, tau, work, qdd):
+    """qdd = ABA(q, v, tau) into qdd (the module docstring); ``work`` from ``workspace(n)``."""
+    parents, axes, base = chain[0], chain[3], chain[6]
+    X, bias, U, D, u, acc = work[0], work[2], work[5], work[6], work[7], work[8]
+    _root_to_tips(chain, q, v, work)
+    _tips_to_root(chain, tau, work)
+    for i in range(len(q)):
+        _times(X[i], base if parents[i] < 0 else acc[parents[i]], acc[i], False)
+        s = 0.0
+        for r in range(6):
+            acc[i, r] += bias[i, r]
+            s += U[i, r] * acc[i, r]
+        qdd[i] = (u[i] - s) / D[i]
+        for m in range(3):
+            acc[i, 3 + m] += axes[i, m] * qdd[i]
+
+
+@njit(cache=True)
+def _clip(u, lower, upper):
+    """min(upper, max(lower, u)), NaN kept (np.minimum(upper, np.maximum(lower, u)))."""
+    if u < lower:
+        return lower
+    if u > upper:
+        return upper
+    return u
+
+
+@njit(cache=True)
+def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, xs, us):
+    """From xs_0 = x0: us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper), then the Euler step
+    v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+, less offsets_i, into xs_{i+1}."""
+    n = len(lower)
+    work, qdd, dx = workspace(n), np.empty(n), np.empty(2 * n)
+    xs[0] = x0
+    for i in range(len(u_ff)):
+        dx[:] = xs[i] - xs_ref[i]
+        for a in range(n):
+            s = 0.0
+            for b in range(2 * n):
+                s += K[i, a, b] * dx[b]
+            us[i, a] = _clip(u_ff[i, a] + s, lower[a], upper[a])
+        aba(chain, xs[i, :n], xs[i, n:], us[i], work, qdd)
+        for j in range(n):
+            v_next = xs[i, n + j] + dt * qdd[j]
+            xs[i + 1, n + j] = v_next - offsets[i, n + j]
+            xs[i + 1, j] = xs[i, j] + dt * v_next - offsets[i, j]
