@@ -72,10 +72,10 @@ def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, s
 @njit(cache=True)
 def workspace(n):
     """ABA's work arrays for n joints: X, v, c, IA, pA, U, D, u, a (per joint), then Ia, a 6-vector,
-    pa and a 6 x 6 scratch."""
+    pa, a 6 x 6 scratch and a 6-vector scratch."""
     return (np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6)), np.empty((n, 6)),
             np.empty((n, 6)), np.empty(n), np.empty(n), np.empty((n, 6)), np.empty((6, 6)), np.empty(6),
-            np.empty(6), np.empty((6, 6)))
+            np.empty(6), np.empty((6, 6)), np.empty(6))
 
 
 @njit(cache=True)
@@ -140,7 +140,7 @@ def _root_to_tips(chain, q, v, work):
     """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring)."""
     parents, rotations, translations, axes, inertias = chain[0], chain[1], chain[2], chain[3], chain[4]
     X, vel, bias, IA, pA, h = work[0], work[1], work[2], work[3], work[4], work[10]
-    w, t = np.empty(3), np.empty(3)
+    w, t = work[13][:3], work[13][3:]
     for i in range(len(q)):
         _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
         if parents[i] < 0:
