@@ -57,12 +57,12 @@ def compiled_chain(model: pin.Model) -> tuple | None:
 
 def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
     """max |a - a_pinocchio| / (1 + |a_pinocchio|) over random states: q uniform on [-pi, pi],
-    v and tau normal (scale 3 rad/s, and the effort limits)."""
+    v and tau normal (scale 3 rad/s, and the effort limits clipped to [1, 1e4] N m)."""
     n, data, worst = model.nq, model.createData(), 0.0
     qdd, work = np.empty(n), workspace(n)
     for _ in range(states):
         q, v = rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 3.0, n)
-        tau = rng.normal(0.0, 1.0, n) * np.maximum(np.asarray(model.effortLimit), 1.0)
+        tau = rng.normal(0.0, 1.0, n) * np.clip(np.asarray(model.effortLimit), 1.0, 1e4)
         reference = np.asarray(pin.aba(model, data, q, v, tau))
         aba(chain, q, v, tau, work, qdd)
         worst = max(worst, float(np.max(np.abs(qdd - reference)) / (1.0 + np.max(np.abs(reference)))))
