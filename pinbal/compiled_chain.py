@@ -25,6 +25,7 @@ from numba import njit
 
 REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 CHECK_STATES, CHECK_TOLERANCE = 20, 1e-12  # relative to 1 + |a|, the largest acceleration
+_CHECKED: dict[bytes, bool] = {}  # the check's verdict by the model's arrays: each body is checked once a process
 
 
 def compiled_chain(model: pin.Model) -> tuple | None:
@@ -47,12 +48,14 @@ def compiled_chain(model: pin.Model) -> tuple | None:
              np.array([p.rotation for p in placements]), np.array([p.translation for p in placements]),
              np.array(axes), np.array([inertia.matrix() for inertia in list(model.inertias)[1:]]),
              np.array(model.armature, dtype=float), -np.asarray(model.gravity.vector, dtype=float))
-    worst = largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES)
-    if not worst <= CHECK_TOLERANCE:
-        warnings.warn(f"the compiled dynamics differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
-                      stacklevel=2)
-        return None
-    return chain
+    key = b"".join(np.ascontiguousarray(a).tobytes() for a in (*chain, np.asarray(model.effortLimit)))
+    if key not in _CHECKED:
+        worst = largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES)
+        _CHECKED[key] = worst <= CHECK_TOLERANCE
+        if not _CHECKED[key]:
+            warnings.warn(f"the compiled dynamics differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
+                          stacklevel=2)
+    return chain if _CHECKED[key] else None
 
 
 def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
