@@ -50,7 +50,7 @@ is nonlinear in x, whose linearisation the trial breaks at second order).
 A problem may supply the rollout compiled: ``closed_loop_rollout(u_ff, K, xs_ref, offsets)`` ->
 (xs, us), from x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)) to the box and x_{i+1} = f(x_i, u_i) -
 offsets_i (all arguments arrays); the rollouts and trials then take one call instead of a step()
-call per knot. Problems with general control constraints must not supply it.
+call per knot. It is not used for problems with general control constraints.
 
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve (or a knot's QP with general
@@ -154,9 +154,11 @@ def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
 def _closed_loop(problem: Problem, u_ff, K, xs_ref, offsets):
     """From x^_0 = x0: u^_i = clip(u_ff_i + K_i (x^_i - xs_ref_i)) (no feedback for K None), projected
     onto the general control constraints if any, x^_{i+1} = f(x^_i, u^_i) - offsets_i (None: zero).
-    The problem's compiled ``closed_loop_rollout`` where it supplies one (module docstring)."""
+    The problem's compiled ``closed_loop_rollout`` where it supplies one and no general control
+    constraints (module docstring)."""
     compiled = getattr(problem, "closed_loop_rollout", None)
-    if compiled is not None:
+    constraint = getattr(problem, "control_constraint", None)
+    if compiled is not None and constraint is None:
         nu, nx = u_ff.shape[1], len(problem.x0)
         zero_gains = K is None
         return compiled(u_ff, np.zeros((len(u_ff), nu, nx)) if zero_gains else K,
@@ -166,7 +168,6 @@ def _closed_loop(problem: Problem, u_ff, K, xs_ref, offsets):
     us = np.empty_like(u_ff, dtype=float)
     xs[0] = problem.x0
     lower, upper, step = problem.u_lower, problem.u_upper, problem.step
-    constraint = getattr(problem, "control_constraint", None)
     for i, u in enumerate(u_ff):
         _clip_into(u if K is None else u + K[i] @ (xs[i] - xs_ref[i]), lower, upper, us[i])
         if constraint is not None:
