@@ -21,6 +21,15 @@ refines every one that does not fall (the cheapest when all fall), keeping the b
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
   above fall and the step can no longer be halved.
 
+The rung's best feasible balance is then polished by ``shift_polish``: a bound met at a single
+knot pins a plan to that knot, and the neighbouring knots hold separate local optima that no
+seed above reaches (four-link half foot, -25 N s: the knee struck straight against its stop at
+knot 26 costs 250.3239, at 25 the oracle's 248.2011, at 24 247.7245); the polish walks the plan
+one knot at a time while that is cheaper. The next rung's neighbour guesses come from the plan
+before the polish, so the ladder's path (its halvings, its limit) is the one without it: a
+polished plan's basin is narrower in the push (measured: from the polished -23.75 plan, the
+states guess at -24.375 still falls after the screening iterations, and balances when refined).
+
 Beyond a rung without a plan (it falls, or no candidate keeps the bounds), the ladder assumes
 that no larger push in that direction has one either: the set of states a body can recover from
 is taken as star-shaped along the push (true of a linear model with convex bounds; the
@@ -52,6 +61,8 @@ PULSE_SECONDS = 0.1
 MAX_HALVINGS = 3
 FEASIBLE = 1e-6  # rad: the largest bound violation of an accepted plan
 STIFF_PENALTY = 1e3  # the stiff start of the LQR plan's second screen
+SHIFT_PENALTY = 1e5  # the first penalty of a shifted plan's solve (``shift_polish``)
+IMPROVEMENT = 1e-6  # relative: a shifted plan replaces the best when cheaper by more (the solves' noise)
 
 
 @dataclass(frozen=True)
@@ -102,6 +113,43 @@ def states_guess(solution: Solution) -> Guess:
     """A neighbour's states and controls as a multiple-shooting start (its gaps closed by the
     solve); for a solution with gaps, the same solve resumed."""
     return Guess(us=solution.us, xs=solution.xs)
+
+
+def shifted_guess(problem: BalanceProblem, solution: Solution, knots: int) -> Guess:
+    """A plan ``knots`` knots earlier (> 0) or later (< 0) as a multiple-shooting start:
+    x'_i = x_{clip(i + k)}, u'_i = u_{clip(i + k)} (indices clipped to the horizon), x'_0 = x0."""
+    n_steps = problem.horizon
+    xs = solution.xs[np.clip(np.arange(n_steps + 1) + knots, 0, n_steps)]
+    xs[0] = problem.x0
+    return Guess(us=solution.us[np.clip(np.arange(n_steps) + knots, 0, n_steps - 1)], xs=xs)
+
+
+def shift_polish(problem: BalanceProblem, best: Solution) -> tuple[Solution, int, int]:
+    """Walk the timing of a feasible balanced plan's contacts with the bounds, one knot at a time.
+
+    A bound met at a single knot (on the four-link body, the knee struck straight against its
+    stop while the hip meets its own) pins the plan to that knot: each neighbouring knot is a
+    separate local optimum, and a solve started near one stays there. The walk solves the plan
+    shifted one knot earlier (``shifted_guess``), from the stiff first penalty SHIFT_PENALTY (a
+    soft one lets the penalty's growth choose the knot again) and, while that is cheaper, shifts
+    again; if the first step is not cheaper, it walks later instead. A plan that falls or
+    breaks a bound is returned as it is. Returns the best plan, its shift in knots and the
+    number of solves."""
+    shift, solves = 0, 0
+    if any(rank(problem, best)[:2]):
+        return best, shift, solves
+    for step in (1, -1):
+        while True:
+            candidate = solve_constrained(problem, shifted_guess(problem, best, step), penalty=SHIFT_PENALTY,
+                                          max_iterations=problem.settings.refine_iterations)
+            solves += 1
+            candidate_falls, infeasible, cost = rank(problem, candidate)
+            if candidate_falls or infeasible or cost >= best.cost * (1.0 - IMPROVEMENT):
+                break
+            best, shift = candidate, shift + step
+        if shift != 0:
+            break
+    return best, shift, solves
 
 
 def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
@@ -204,7 +252,8 @@ def ladder_solutions(
     When a rung falls after a balanced one, the step is halved (up to MAX_HALVINGS times) and
     the rungs in between are solved (and yielded) first, so the continuation can follow a
     strategy whose basin narrows. Once a rung of ``rungs`` has no plan, the later ones get the
-    cheap search ``beyond_limit``."""
+    cheap search ``beyond_limit``. A balanced rung yields its plan polished by ``shift_polish``
+    and passes the unpolished one on to the next rung (the module docstring)."""
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
     halvings, limit_passed, grid = 0, False, set(rungs)
@@ -219,9 +268,12 @@ def ladder_solutions(
                    "screening the LQR, the LQR plan" + (" and the neighbour's two guesses" if previous is not None else ""))
             progress(f"{rung:+.3f} N s ({where}): {how}")
         if limit_passed:
-            seed, solution, count = beyond_limit(problem, previous)
+            seed, found, count = beyond_limit(problem, previous)
+            solution = found
         else:
-            seed, solution, count = best_of(problem, previous, explore=not can_halve)
+            seed, found, count = best_of(problem, previous, explore=not can_halve)
+            solution, shift, polish_solves = shift_polish(problem, found)
+            seed, count = seed + (f", shifted {shift:+d} knots" if shift else ""), count + polish_solves
         solves += count
         solution_falls, infeasible, _ = rank(problem, solution)  # a non-finite trajectory falls
         if progress is not None:
@@ -233,7 +285,7 @@ def ladder_solutions(
             pending.insert(0, rung)
             pending.insert(0, 0.5 * (previous_push + rung))
             continue
-        previous, previous_push, previous_falls, done = solution, rung, solution_falls, done + 1
+        previous, previous_push, previous_falls, done = found, rung, solution_falls, done + 1
         limit_passed = limit_passed or ((solution_falls or infeasible) and rung in grid)
         yield rung, problem, solution, seed, solves
         solves = 0
