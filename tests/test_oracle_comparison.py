@@ -10,7 +10,7 @@ import pytest
 
 from pinbal.body import load_body
 from pinbal.library import grid_pushes
-from pinbal.optimize import ladder_solutions, rank
+from pinbal.optimize import ladder_solutions, rank, solve_push
 from pinbal.simulate import feedback_controller, simulate
 from pinbal.strategy import strategy_of
 from pinbal.testing.chain_urdf import chain_urdf
@@ -102,3 +102,17 @@ def test_four_link_balances_where_the_first_search_found_only_falls(foot, larges
     direction = int(np.sign(largest))
     pushes = [p for p in grid_pushes(direction) if abs(p) <= abs(largest) + 1e-9]
     assert_agrees(compare(load_body("four_link", foot), pushes))
+
+
+@pytest.mark.slow
+def test_four_link_half_foot_backward_25_reaches_the_oracle_cost():
+    """Issue 9's push: the knee struck straight against its stop at one knot pins a plan to that
+    knot (250.3239 at knot 26 where the search stopped before ``shift_polish``, the oracle's
+    optimum at knot 25); the polished plan balances, keeps its bounds and costs at most 0.5 %
+    more than the oracle's own optimum."""
+    optimum = solve_push(load_body("four_link", 0.5), -25.0)
+    oracle = oracle_cost(optimum.problem)
+    print(f"four-link half foot -25: pinbal {optimum.solution.cost:.6f} ({optimum.seed}), oracle {oracle.cost:.6f}")
+    assert not any(rank(optimum.problem, optimum.solution)[:2])
+    assert bound_violation(optimum.problem, optimum.solution.xs) <= BOUND_TOLERANCE
+    assert optimum.solution.cost <= oracle.cost * (1.0 + COST_TOLERANCE)
