@@ -25,11 +25,14 @@ The counts and the grid are the library's ``pinbal.settings.BalanceSettings``.
    (at most ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
    and new falls.
 
-Policy: u(x) = clip(u_i + K_i (x - x_i)) of the library knot i nearest to x over all knots of
+Policy: u(x) = u_i + K_i (x - x_i) of the library knot i nearest to x over all knots of
 all trajectories, in the scaled metric |W (x - x_i)| with W = diag(1/q_scale, ..., 1/v_scale, ...):
 angles divided by ANGLE_SCALE rad, velocities by VELOCITY_SCALE rad/s (a velocity error of
 1 rad/s counts like an angle error of 0.25 rad). The time index plays no role (the policy is
-time-invariant, as the paper's).
+time-invariant, as the paper's). Like the LQR, the policy commands; the limits are the problem's
+support, applied by the simulation (``pinbal.simulate``): the box clips, and with the foot as a
+real support the contact's wider box and its QP projection onto the CoP, unilateral and friction
+limits (the ankle's limit is the centre of pressure there, not the URDF's 70 N m).
 """
 from __future__ import annotations
 
@@ -194,7 +197,6 @@ class LibraryPolicy:
         self.us = np.concatenate([s.us for s in solutions])
         self.K = np.concatenate([s.K for s in solutions])
         self.scaled = self.xs * self.weights
-        self.limit = body.tau_limit
         self.chosen: list[int] = []
 
     def nearest(self, x: np.ndarray) -> int:
@@ -202,7 +204,8 @@ class LibraryPolicy:
         return int(np.argmin(np.sum((self.scaled - x * self.weights) ** 2, axis=1)))
 
     def __call__(self, _i: int, x: np.ndarray) -> np.ndarray:
-        """u(x) = clip(u_i + K_i (x - x_i)) of the nearest knot i (the step index plays no role)."""
+        """u(x) = u_i + K_i (x - x_i) of the nearest knot i (the step index plays no role; the
+        simulation applies the support's limits)."""
         j = self.nearest(x)
         self.chosen.append(j)
-        return np.clip(self.us[j] + self.K[j] @ (x - self.xs[j]), -self.limit, self.limit)
+        return self.us[j] + self.K[j] @ (x - self.xs[j])

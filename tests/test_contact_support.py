@@ -125,3 +125,24 @@ def test_reproduce_rejects_a_bad_friction_in_one_line(tmp_path):
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("pinbal: error:"), result.stderr
+
+
+def test_a_library_policy_torque_beyond_the_box_reaches_the_contact_simulation():
+    """The policy commands, the support limits: at rest upright, ankle 80 N m with hip 340 N m
+    (the hip's reaction gives Fx = 480 N, the CoP 0.089 m, inside the sole, |Fx| / Fz = 0.70)
+    is above the URDF's 70 N m yet contact-feasible, so under the contact it is applied as
+    commanded; under the box support the simulation clips it to 70 N m."""
+    from pinbal.library import LibraryPolicy
+    from pinbal.solvers.boxddp import Solution
+
+    body = load_body("two_link")
+    x, u = np.zeros(4), np.array([80.0, 340.0])
+    knot = Solution(xs=np.array([x, x]), us=u[None], k=np.zeros((1, 2)), K=np.zeros((1, 2, 4)), Vx=None, Vxx=None,
+                    cost=0.0, iterations=0, converged=True, reason="")
+    problem = BalanceProblem(body, 0.0, CONTACT)
+    assert _keeps_contact(problem.contact, x, u)
+    sim = simulate(problem.dynamics, x, LibraryPolicy(body, [knot]), 1, contact=problem.contact)
+    assert sim.contact_failure is None
+    np.testing.assert_array_equal(sim.us[0], u)
+    box = BalanceProblem(body, 0.0)
+    np.testing.assert_array_equal(simulate(box.dynamics, x, LibraryPolicy(body, [knot]), 1).us[0], [70.0, 340.0])
