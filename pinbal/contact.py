@@ -40,6 +40,7 @@ DEFAULT_FRICTION = BalanceSettings.friction  # 0.8
 DEFAULT_FZ_MIN = 0.0  # N
 ANKLE_MOTOR_FACTOR = 10.0  # with the contact as the ankle's limit, its box is this many times the paper's
 REASONS = ("tips", "tips", "lifts", "slips", "slips")  # of the rows of G w <= g0
+REMEMBERED_STATES = 4096  # (C, d) kept per state: a solve's forward pass and the next linearisation share them
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,8 @@ class Contact:
         self.n = body.nq
         self._model, self._data = body.model, body.model.createData()
         self._ankle = np.array(body.model.jointPlacements[1].translation)
+        self._gravity = np.array(body.model.gravity.linear)
+        self._remembered: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
         s, mu = self.sole, self.friction
         self.G = np.array([[-s.height, -s.toe, -1.0], [s.height, s.heel, 1.0], [0.0, -1.0, 0.0],
                            [1.0, -mu, 0.0], [-1.0, -mu, 0.0]])
@@ -89,30 +92,29 @@ class Contact:
     def _wrench_of_data(self):
         """w and the arm (r_x, r_z) = c - p from the data's centroidal momentum rate (filled by the
         Pinocchio call before). Planar: My = hdot_ang,y + (r x F)_y = hdot_ang,y + r_z Fx - r_x Fz."""
-        data, gravity = self._data, self._model.gravity.linear
-        fx, fz = data.dhg.linear[[0, 2]] - data.mass[0] * gravity[[0, 2]]
-        rx, rz = data.com[0][[0, 2]] - self._ankle[[0, 2]]
-        return np.array([fx, fz, data.dhg.angular[1] + rz * fx - rx * fz]), (rx, rz)
+        data, gravity, ankle = self._data, self._gravity, self._ankle
+        rate, com, mass = data.dhg, data.com[0], data.mass[0]
+        linear = rate.linear
+        fx, fz = linear[0] - mass * gravity[0], linear[2] - mass * gravity[2]
+        rx, rz = com[0] - ankle[0], com[2] - ankle[2]
+        return np.array((fx, fz, rate.angular[1] + rz * fx - rx * fz)), (rx, rz)
 
     @staticmethod
     def _about_ankle(d_hdot, arm):
         """d(Fx, Fz, My) (3, n) from d(hdot) (6, n) at a fixed arm."""
         rx, rz = arm
-        out = np.empty((3, d_hdot.shape[1]))
-        out[0], out[1] = d_hdot[0], d_hdot[2]
-        out[2] = d_hdot[4] + rz * d_hdot[0] - rx * d_hdot[2]
-        return out
+        return np.array((d_hdot[0], d_hdot[2], d_hdot[4] + rz * d_hdot[0] - rx * d_hdot[2]))
 
     def _at(self, q, v, a):
-        """w(q, v, a) and its partial derivatives in q, v and a (3, n each)."""
+        """w(q, v, a) and its partial derivatives [dw/dq dw/dv dw/da] (3, 3n)."""
         model, data, n = self._model, self._data, self.n
-        _, dhdot_dq, dhdot_dv, dhdot_da = (np.asarray(m).reshape(6, n) for m in
+        _, dhdot_dq, dhdot_dv, dhdot_da = (m.reshape(6, n) for m in  # eigenpy returns one column 1-d
                                            pin.computeCentroidalDynamicsDerivatives(model, data, q, v, a))
         wrench, arm = self._wrench_of_data()
-        com_jacobian = np.asarray(pin.jacobianCenterOfMass(model, data, q, False)).reshape(3, n)
-        dw_dq = self._about_ankle(dhdot_dq, arm)
-        dw_dq[2] += com_jacobian[2] * wrench[0] - com_jacobian[0] * wrench[1]  # the arm moves with q
-        return wrench, dw_dq, self._about_ankle(dhdot_dv, arm), self._about_ankle(dhdot_da, arm)
+        com_jacobian = pin.jacobianCenterOfMass(model, data, q, False).reshape(3, n)
+        dw = self._about_ankle(np.hstack((dhdot_dq, dhdot_dv, dhdot_da)), arm)
+        dw[2, :n] += com_jacobian[2] * wrench[0] - com_jacobian[0] * wrench[1]  # the arm moves with q
+        return wrench, dw
 
     def wrench(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """w = (Fx, Fz, My) (N, N, N m) at the joint torques tau."""
@@ -122,11 +124,11 @@ class Contact:
 
     def linear_form(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(A, b) with w = A tau + b at this (q, v): A = dw/da M^-1 (dhdot/da = A_G, the centroidal
-        momentum matrix), b = w(tau = 0)."""
+        momentum matrix), b = w(tau = 0). (pin's binding of computeMinverse returns the whole
+        symmetric M^-1.)"""
         model, data, n = self._model, self._data, self.n
-        minv = np.asarray(pin.computeMinverse(model, data, q)).reshape(n, n)
-        minv = np.triu(minv) + np.triu(minv, 1).T
-        momentum_matrix = np.array(pin.ccrba(model, data, q, v)).reshape(6, n)
+        minv = pin.computeMinverse(model, data, q).reshape(n, n)
+        momentum_matrix = pin.ccrba(model, data, q, v).reshape(6, n)
         pin.computeCentroidalMomentumTimeVariation(model, data, q, v, pin.aba(model, data, q, v, np.zeros(n)))
         b, arm = self._wrench_of_data()
         return self._about_ankle(momentum_matrix, arm) @ minv, b
@@ -134,15 +136,25 @@ class Contact:
     def wrench_jacobian(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """dw/dx (3, 2n) at fixed tau, x = (q, v)."""
         n = self.n
-        da_dq, da_dv, _ = (np.array(m).reshape(n, n) for m in pin.computeABADerivatives(self._model, self._data, q, v, tau))
-        a = pin.aba(self._model, self._data, q, v, tau)
-        _, dw_dq, dw_dv, dw_da = self._at(q, v, a)
-        return np.hstack((dw_dq + dw_da @ da_dq, dw_dv + dw_da @ da_dv))
+        da_dq, da_dv, _ = pin.computeABADerivatives(self._model, self._data, q, v, tau)
+        da_dx = np.hstack((da_dq.reshape(n, n), da_dv.reshape(n, n)))
+        _, dw = self._at(q, v, self._data.ddq.copy())  # ddq: ABA's at tau
+        return dw[:, : 2 * n] + dw[:, 2 * n :] @ da_dx
 
     def constraint(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(C, d): the contact limits C tau <= d at the state x = (q, v)."""
+        """(C, d): the contact limits C tau <= d at the state x = (q, v) (remembered for the last
+        REMEMBERED_STATES states: read only)."""
+        key = x.tobytes()
+        known = self._remembered.get(key)
+        if known is not None:
+            return known
         A, b = self.linear_form(x[: self.n], x[self.n :])
-        return self.G @ A, self.g0 - self.G @ b
+        C, d = self.G @ A, self.g0 - self.G @ b
+        C.flags.writeable = d.flags.writeable = False
+        if len(self._remembered) >= REMEMBERED_STATES:
+            self._remembered.clear()
+        self._remembered[key] = (C, d)
+        return C, d
 
     def constraint_jacobian(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """d/dx (C(x) tau - d(x)) = G dw/dx (5, 2n), at fixed tau."""

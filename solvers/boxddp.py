@@ -361,21 +361,54 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray
         k[knot], clamped, fixed = box.k, box.clamped, True
 
 
-def _q_terms(d: Derivatives, i: int, vx: np.ndarray, vxx: np.ndarray, gap: np.ndarray, lux: np.ndarray):
-    """Qx, Qu, Qxx, Quu, Qux of knot i (the module docstring) from V_{i+1} = (vx, vxx) and its gap."""
-    fx, fu = d.fx[i], d.fu[i]
-    vx_next, vxx_fx, vxx_fu = vx + vxx @ gap, vxx @ fx, vxx @ fu
-    return (d.lx[i] + fx.T @ vx_next, d.lu[i] + fu.T @ vx_next, d.lxx[i] + fx.T @ vxx_fx,
-            d.luu[i] + fu.T @ vxx_fu, lux + fu.T @ vxx_fx)
+@njit(cache=True)
+def _general_knots(start, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, rows, slack, mu, k, K, Vx, Vxx, dv,
+                   quu_reg, qx, qu, qxx, quu, qux):
+    """The backward recursion with general rows (``_backward_general``) from knot ``start`` down,
+    compiled, through the knots whose unconstrained step k = -(Quu + mu I)^-1 Qu keeps the box
+    (lower <= k <= upper) and the rows (rows k <= slack): there no row is active, K = -(Quu + mu
+    I)^-1 Qux. Returns _DONE, _NOT_POSITIVE_DEFINITE, or the first knot whose step leaves them,
+    its Q terms in quu_reg (= Quu + mu I), qx, qu, qxx, quu, qux for the caller's QP."""
+    nx, nu = lx.shape[1], lu.shape[1]
+    all_rows = np.arange(nu)
+    vx_next, vf_x, vf_u = np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu))
+    factor, gains = np.empty((nu, nu)), np.empty((nu, nx + 1))
+    quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
+    for i in range(start, -1, -1):
+        _knot_q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
+                      vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
+        quu_reg[:] = quu
+        for a in range(nu):
+            quu_reg[a, a] += mu
+        if not cholesky(quu_reg, all_rows, factor):
+            return _NOT_POSITIVE_DEFINITE
+        gains[:, 0] = qu
+        gains[:, 1:] = qux
+        cholesky_solve(factor, gains)
+        feasible = True
+        for a in range(nu):
+            k[i, a] = -gains[a, 0]
+            feasible = feasible and k[i, a] >= lower[i, a] and k[i, a] <= upper[i, a]
+        for r in range(rows.shape[1]):
+            s = 0.0
+            for a in range(nu):
+                s += rows[i, r, a] * k[i, a]
+            feasible = feasible and s <= slack[i, r]
+        if not feasible:
+            return i
+        K[i] = -gains[:, 1:]
+        _value_update(qx, qu, qxx, quu, qux, k[i], K[i], Vx[i], Vxx[i], dv, quu_k_qu, quu_K_qux)
+    return _DONE
 
 
 def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray, mu: float, k_warm):
     """The backward pass with general control constraints C_i(u_i + k) + Cx_i dx <= d_i and the box,
-    knot by knot: k solves the knot's QP (``solve_general_qp``), and K keeps its active rows
-    E du + F dx = 0 (box rows: F = 0; general rows: E = C_a, F = Cx_a) by ``constrained_gain``. This K
-    is the QP solution's sensitivity, so that at a fixed point (k = 0, Qu = -E'nu) the value
-    gradient Vx = Qx + K'Qu = Qx + F'nu carries the constraints' multipliers: DDP's fixed point is
-    the KKT point of the whole horizon."""
+    knot by knot: k solves the knot's QP, and K keeps its active rows E du + F dx = 0 (box rows:
+    F = 0; general rows: E = C_a, F = Cx_a) by ``constrained_gain``. This K is the QP solution's
+    sensitivity, so that at a fixed point (k = 0, Qu = -E'nu) the value gradient Vx = Qx + K'Qu =
+    Qx + F'nu carries the constraints' multipliers: DDP's fixed point is the KKT point of the whole
+    horizon. Compiled (``_general_knots``) where the unconstrained step is feasible; the other
+    knots' QPs by ``solve_general_qp`` (proxsuite)."""
     C, bound, Cx = d.control_constraints
     n_steps, nx = d.lx.shape
     nu = d.lu.shape[1]
@@ -383,21 +416,26 @@ def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np
     Vx, Vxx = np.empty((n_steps + 1, nx)), np.empty((n_steps + 1, nx, nx))
     Vx[-1], Vxx[-1] = d.terminal_lx, d.terminal_lxx
     dv, work_u, work_ux = np.zeros(2), np.empty(nu), np.empty((nu, nx))
+    quu_reg, qx, qu, qxx, quu, qux = (np.empty(shape) for shape in ((nu, nu), nx, nu, (nx, nx), (nu, nu), (nu, nx)))
+    lux = np.zeros((n_steps, nu, nx)) if d.lux is None else d.lux
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (d.fx, d.fu, d.lx, d.lu, d.lxx, d.luu, lux, gaps)]
     lower, upper = problem.u_lower - us, problem.u_upper - us
-    for i in range(n_steps - 1, -1, -1):
-        lux = np.zeros((nu, nx)) if d.lux is None else d.lux[i]
-        qx, qu, qxx, quu, qux = _q_terms(d, i, Vx[i + 1], Vxx[i + 1], gaps[i], lux)
-        quu_reg = quu + mu * np.eye(nu)
-        try:
-            np.linalg.cholesky(quu_reg)
-        except np.linalg.LinAlgError:
-            raise _NotPositiveDefinite from None
-        qp = solve_general_qp(quu_reg, qu, lower[i], upper[i], C[i], bound[i] - C[i] @ us[i], warm_start=k_warm[i])
-        clamped = np.flatnonzero(qp.side)
-        rows = np.vstack((np.eye(nu)[clamped], C[i][qp.active]))
-        rows_x = np.vstack((np.zeros((len(clamped), nx)), Cx[i][qp.active]))
-        k[i], K[i] = qp.k, constrained_gain(quu_reg, qux, rows, rows_x)
-        _value_update(qx, qu, qxx, quu, qux, k[i], K[i], Vx[i], Vxx[i], dv, work_u, work_ux)
+    rows, slack = np.ascontiguousarray(C, dtype=float), bound - np.einsum("imn,in->im", C, us)
+    knot = n_steps - 1
+    while knot >= 0:
+        knot = _general_knots(knot, *arrays, lower, upper, rows, slack, mu, k, K, Vx, Vxx, dv,
+                              quu_reg, qx, qu, qxx, quu, qux)
+        if knot == _NOT_POSITIVE_DEFINITE:
+            raise _NotPositiveDefinite
+        if knot >= 0:
+            qp = solve_general_qp(quu_reg, qu, lower[knot], upper[knot], rows[knot], slack[knot],
+                                  warm_start=k_warm[knot])
+            clamped = np.flatnonzero(qp.side)
+            active_rows = np.vstack((np.eye(nu)[clamped], rows[knot][qp.active]))
+            active_rows_x = np.vstack((np.zeros((len(clamped), nx)), Cx[knot][qp.active]))
+            k[knot], K[knot] = qp.k, constrained_gain(quu_reg, qux, active_rows, active_rows_x)
+            _value_update(qx, qu, qxx, quu, qux, k[knot], K[knot], Vx[knot], Vxx[knot], dv, work_u, work_ux)
+            knot -= 1
     return k, K, Vx, Vxx, dv[0], dv[1]
 
 
