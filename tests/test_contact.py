@@ -93,6 +93,31 @@ def test_static_centre_of_pressure_limit_is_m_g_times_toe_or_heel(name, end):
     assert contact.centre_of_pressure(wrench) == pytest.approx(edge, abs=1e-12)
 
 
+@pytest.mark.parametrize("name", ["two_link", "four_link"])
+@pytest.mark.parametrize("end", ["toe", "heel"])
+def test_upright_at_rest_the_cop_limit_of_the_ankle_is_m_g_times_toe_or_heel(name, end):
+    """Upright at rest, Fz = m g whatever the torques; the ankle torque m g x toe (heel) with the
+    other joints' torques that keep the centre of mass from accelerating sideways (Fx = 0, the
+    least-norm solution) puts the CoP exactly on the toe (heel): its row of C tau <= d is active."""
+    body = load_body(name)
+    contact = Contact(body)
+    x = np.zeros(2 * body.nq)
+    A, b = contact.linear_form(x[: body.nq], x[body.nq:])
+    m_g = body.total_mass * G
+    np.testing.assert_allclose(A[1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(b, [0.0, m_g, 0.0], atol=1e-9)
+    tau = np.zeros(body.nq)
+    tau[0] = m_g * getattr(contact.sole, end)
+    tau[1:] = -np.linalg.pinv(A[:1, 1:]) @ (A[:1, :1] @ tau[:1] + b[:1])  # Fx = 0
+    wrench = A @ tau + b
+    assert wrench[0] == pytest.approx(0.0, abs=1e-9)
+    C, d = contact.constraint(x)
+    row = 0 if end == "toe" else 1
+    assert C[row] @ tau - d[row] == pytest.approx(0.0, abs=1e-9)
+    assert contact.centre_of_pressure(contact.wrench(x[: body.nq], x[body.nq:], tau)) == pytest.approx(
+        getattr(contact.sole, end), abs=1e-12)
+
+
 def test_broken_limits_name_the_failure():
     contact = Contact(load_body("one_link"), friction=0.5)
     m_g = 70 * G

@@ -86,9 +86,10 @@ def pinbal(*args):
     return subprocess.run([sys.executable, "-m", "pinbal.cli", *args], capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.parametrize("command", ["lqr", "solve"])
 @pytest.mark.parametrize("option", [("--friction", "-1"), ("--friction", "nan"), ("--support", "sticky")])
-def test_bad_contact_options_are_one_line_and_status_2(option):
-    result = pinbal("lqr", "--body", "one_link", "--support", "contact", *option)
+def test_bad_contact_options_are_one_line_and_status_2(command, option):
+    result = pinbal(command, "--body", "one_link", "--support", "contact", *option)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("pinbal: error:"), result.stderr
@@ -120,8 +121,9 @@ def test_reproduce_task_with_the_contact_is_cached_apart_and_reports_the_contact
             assert row["cop_peak"] == pytest.approx(0.1, abs=1e-7) and row["ankle_saturated"]
 
 
-def test_reproduce_rejects_a_bad_friction_in_one_line(tmp_path):
-    result = pinbal("reproduce", "--support", "contact", "--friction", "nan", "--out", str(tmp_path))
+@pytest.mark.parametrize("option", [("--friction", "-1"), ("--friction", "nan"), ("--support", "sticky")])
+def test_reproduce_rejects_a_bad_contact_option_in_one_line(tmp_path, option):
+    result = pinbal("reproduce", "--support", "contact", *option, "--out", str(tmp_path))
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("pinbal: error:"), result.stderr
