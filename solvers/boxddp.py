@@ -278,6 +278,26 @@ def _feedback_gain(clamped, gains, quu_reg, qux, K):
             K[free[a]] = -rhs[a]
 
 
+@njit(cache=True)
+def _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, q_terms, quu_reg, gains, work):
+    """Knot i's Q terms q_terms = (qx, qu, qxx, quu, qux) from V_{i+1}, quu_reg = Quu + mu I and
+    gains = (Quu + mu I)^-1 [Qu Qux] (the all-free step and gain); False when Quu + mu I has no
+    Cholesky factor. work: (vx_next, vf_x, vf_u, factor, arange(nu))."""
+    qx, qu, qxx, quu, qux = q_terms
+    vx_next, vf_x, vf_u, factor, all_rows = work
+    _knot_q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
+                  vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
+    quu_reg[:] = quu
+    for a in range(len(qu)):
+        quu_reg[a, a] += mu
+    if not cholesky(quu_reg, all_rows, factor):
+        return False
+    gains[:, 0] = qu
+    gains[:, 1:] = qux
+    cholesky_solve(factor, gains)
+    return True
+
+
 _DONE, _NOT_POSITIVE_DEFINITE = -1, -2  # _backward_knots' returns other than a knot for proxsuite
 
 
@@ -293,25 +313,16 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
     resumes here with ``fixed``, k[start] set to its solution and ``fixed_clamped`` its clamped rows.
     """
     nx, nu = lx.shape[1], lu.shape[1]
-    all_rows = np.arange(nu)
-    vx_next = np.empty(nx)
-    vf_x, vf_u = np.empty((nx, nx)), np.empty((nx, nu))
+    work = (np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), np.empty((nu, nu)), np.arange(nu))
     qx, qxx, quu, qux = np.empty(nx), np.empty((nx, nx)), np.empty((nu, nu)), np.empty((nu, nx))
-    factor, gains = np.empty((nu, nu)), np.empty((nu, nx + 1))
+    gains = np.empty((nu, nx + 1))
     quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
     side, z = np.empty(nu, dtype=np.int64), np.empty(nu)
     clamped = np.empty(nu, dtype=np.bool_)
     for i in range(start, -1, -1):
-        _knot_q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
-                      vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
-        quu_reg[:] = quu
-        for a in range(nu):
-            quu_reg[a, a] += mu
-        if not cholesky(quu_reg, all_rows, factor):
+        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, (qx, qu, qxx, quu, qux), quu_reg,
+                            gains, work):
             return _NOT_POSITIVE_DEFINITE
-        gains[:, 0] = qu
-        gains[:, 1:] = qux
-        cholesky_solve(factor, gains)
         if fixed and i == start:
             clamped[:] = fixed_clamped
         else:
@@ -370,21 +381,13 @@ def _general_knots(start, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, row
     I)^-1 Qux. Returns _DONE, _NOT_POSITIVE_DEFINITE, or the first knot whose step leaves them,
     its Q terms in quu_reg (= Quu + mu I), qx, qu, qxx, quu, qux for the caller's QP."""
     nx, nu = lx.shape[1], lu.shape[1]
-    all_rows = np.arange(nu)
-    vx_next, vf_x, vf_u = np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu))
-    factor, gains = np.empty((nu, nu)), np.empty((nu, nx + 1))
+    work = (np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), np.empty((nu, nu)), np.arange(nu))
+    gains = np.empty((nu, nx + 1))
     quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
     for i in range(start, -1, -1):
-        _knot_q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
-                      vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
-        quu_reg[:] = quu
-        for a in range(nu):
-            quu_reg[a, a] += mu
-        if not cholesky(quu_reg, all_rows, factor):
+        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, (qx, qu, qxx, quu, qux), quu_reg,
+                            gains, work):
             return _NOT_POSITIVE_DEFINITE
-        gains[:, 0] = qu
-        gains[:, 1:] = qux
-        cholesky_solve(factor, gains)
         feasible = True
         for a in range(nu):
             k[i, a] = -gains[a, 0]
