@@ -21,6 +21,7 @@ box-DDP's backward pass calls them at every knot from its own compiled loop.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,7 @@ from pinbal.solvers.errors import BoxQPNotSolved, NonFiniteInput
 PRECISION = 1e-10
 ACTIVE_MULTIPLIER = 1e-9  # |z| above this marks an active bound
 ENUMERATED_ROWS = 5  # up to 3^5 - 1 = 242 active sets tried before proxsuite
+ENUMERATED_SETS = 2000  # a QP with general rows and at most this many candidate active sets: enumerated first
 
 
 @dataclass(frozen=True)
@@ -230,6 +232,9 @@ def solve_general_qp(hessian, gradient, lower, upper, rows, bound, warm_start=No
     free_minimum = -np.linalg.solve(hessian, gradient)
     if np.all(free_minimum >= lower) and np.all(free_minimum <= upper) and np.all(rows @ free_minimum <= bound):
         return GeneralQPSolution(free_minimum, np.zeros(n), np.zeros(m), np.zeros(n, dtype=np.int64), np.zeros(m, dtype=bool))
+    enumerated = _general_qp_by_enumeration(hessian, gradient, lower, upper, rows, bound)
+    if enumerated is not None:
+        return enumerated
     qp = proxsuite.proxqp.dense.QP(n, 0, m, True)
     qp.settings.eps_abs = PRECISION * max(1.0, float(np.abs(gradient).max()), float(np.abs(bound).max()))
     qp.settings.eps_rel = 0.0
@@ -255,6 +260,119 @@ def solve_general_qp(hessian, gradient, lower, upper, rows, bound, warm_start=No
         if polished is not None:
             return polished
     return GeneralQPSolution(k, z, y, side, active)
+
+
+def _general_qp_by_enumeration(hessian, gradient, lower, upper, rows, bound) -> GeneralQPSolution | None:
+    """``solve_general_qp`` by ``kkt_of_row_sets`` over the rows k_i <= upper_i, -k_i <= -lower_i
+    and rows k <= bound, when they have at most ENUMERATED_SETS candidate active sets; None when
+    there are more, or no set passes (an empty feasible set, or a degenerate tie: proxsuite decides)."""
+    n = len(gradient)
+    normals = np.vstack((np.eye(n), -np.eye(n), rows))
+    limits = np.concatenate((upper, -lower, bound)).astype(float)
+    finite = int(np.sum(np.isfinite(limits)))
+    if sum(math.comb(finite, size) for size in range(min(n, finite) + 1)) > ENUMERATED_SETS:
+        return None
+    k, multipliers = np.empty(n), np.zeros(len(limits))
+    hessian, gradient, normals = (np.ascontiguousarray(a, dtype=float) for a in (hessian, gradient, normals))
+    if not kkt_of_row_sets(hessian, gradient, normals, limits, k, multipliers):
+        return None
+    z = multipliers[:n] - multipliers[n:2 * n]
+    side = np.where(multipliers[:n] > 0.0, 1, np.where(multipliers[n:2 * n] > 0.0, -1, 0))
+    y = multipliers[2 * n:]
+    return GeneralQPSolution(k, z, y, side, y > 0.0)
+
+
+@njit(cache=True)
+def kkt_of_row_sets(hessian, gradient, normals, limits, k, multipliers):
+    """min 0.5 k'H k + g'k subject to normals k <= limits (H positive definite): try the sets of
+    rows with finite limits by increasing size (up to n rows, linearly independent), each held
+    as equalities, k = -H^-1 (g + A_S' lambda) with (A_S H^-1 A_S') lambda = -(b_S + A_S H^-1 g);
+    fill k and the multipliers (zero off the set) of the first with lambda >= 0 and every row
+    kept (to rounding), the unique minimiser; False when none passes."""
+    n, p = len(gradient), len(limits)
+    all_rows = np.arange(n)
+    factor = np.empty((n, n))
+    if not cholesky(hessian, all_rows, factor):
+        return False
+    solved = np.empty((n, p + 1))  # H^-1 [A' g]
+    solved[:, :p] = normals.T
+    solved[:, p] = gradient
+    cholesky_solve(factor, solved)
+    candidates = np.flatnonzero(np.isfinite(limits))
+    scale = 1.0
+    for r in candidates:
+        scale = max(scale, abs(limits[r]))
+    vanishing = 1e-12 * (1.0 + np.max(np.abs(gradient)))
+    chosen = np.empty(n, dtype=np.int64)
+    for size in range(min(n, len(candidates)) + 1):
+        for a in range(size):
+            chosen[a] = a
+        while True:
+            if _kkt_of_set(normals, limits, solved, candidates[chosen[:size]], scale, vanishing, k, multipliers):
+                return True
+            if not _next_combination(chosen[:size], len(candidates)):
+                break
+    return False
+
+
+@njit(cache=True)
+def _next_combination(chosen, count):
+    """Advance the increasing index tuple ``chosen`` (of range(count)) to the next one; False at the last."""
+    size = len(chosen)
+    for a in range(size - 1, -1, -1):
+        if chosen[a] < count - size + a:
+            chosen[a] += 1
+            for b in range(a + 1, size):
+                chosen[b] = chosen[b - 1] + 1
+            return True
+    return False
+
+
+@njit(cache=True)
+def _kkt_of_set(normals, limits, solved, active, scale, vanishing, k, multipliers):
+    """The KKT point of the rows ``active`` held as equalities (``kkt_of_row_sets``) into k and
+    multipliers; False when they are dependent, a multiplier is negative or a row is broken."""
+    n, p, s = normals.shape[1], len(limits), len(active)
+    reduced, rhs = np.empty((s, s)), np.empty((s, 1))
+    for a in range(s):
+        for b in range(s):
+            total = 0.0
+            for c in range(n):
+                total += normals[active[a], c] * solved[c, active[b]]
+            reduced[a, b] = total
+        total = limits[active[a]]
+        for c in range(n):
+            total += normals[active[a], c] * solved[c, p]
+        rhs[a, 0] = -total
+    factor = np.empty((s, s))
+    if s > 0:
+        if not cholesky(reduced, np.arange(s), factor):
+            return False
+        for a in range(s):
+            if factor[a, a] ** 2 <= 1e-10 * reduced[a, a]:  # dependent rows
+                return False
+        cholesky_solve(factor, rhs)
+    for a in range(s):
+        if rhs[a, 0] < -vanishing:
+            return False
+    for c in range(n):
+        total = solved[c, p]
+        for a in range(s):
+            total += solved[c, active[a]] * rhs[a, 0]
+        k[c] = -total
+    largest = scale
+    for c in range(n):
+        largest = max(largest, abs(k[c]))
+    for r in range(p):
+        total = 0.0
+        for c in range(n):
+            total += normals[r, c] * k[c]
+        if total > limits[r] + 1e-12 * (1.0 + largest):
+            return False
+    multipliers[:] = 0.0
+    for a in range(s):
+        multipliers[active[a]] = max(rhs[a, 0], 0.0)
+    return True
 
 
 def _polish(hessian, gradient, lower, upper, rows, bound, side, active) -> GeneralQPSolution | None:
