@@ -86,9 +86,10 @@ def pinbal(*args):
     return subprocess.run([sys.executable, "-m", "pinbal.cli", *args], capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.parametrize("command", ["lqr", "solve"])
 @pytest.mark.parametrize("option", [("--friction", "-1"), ("--friction", "nan"), ("--support", "sticky")])
-def test_bad_contact_options_are_one_line_and_status_2(option):
-    result = pinbal("lqr", "--body", "one_link", "--support", "contact", *option)
+def test_bad_contact_options_are_one_line_and_status_2(command, option):
+    result = pinbal(command, "--body", "one_link", "--support", "contact", *option)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("pinbal: error:"), result.stderr
@@ -120,8 +121,30 @@ def test_reproduce_task_with_the_contact_is_cached_apart_and_reports_the_contact
             assert row["cop_peak"] == pytest.approx(0.1, abs=1e-7) and row["ankle_saturated"]
 
 
-def test_reproduce_rejects_a_bad_friction_in_one_line(tmp_path):
-    result = pinbal("reproduce", "--support", "contact", "--friction", "nan", "--out", str(tmp_path))
+@pytest.mark.parametrize("option", [("--friction", "-1"), ("--friction", "nan"), ("--support", "sticky")])
+def test_reproduce_rejects_a_bad_contact_option_in_one_line(tmp_path, option):
+    result = pinbal("reproduce", "--support", "contact", *option, "--out", str(tmp_path))
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("pinbal: error:"), result.stderr
+
+
+def test_a_library_policy_torque_beyond_the_box_reaches_the_contact_simulation():
+    """The policy commands, the support limits: at rest upright, ankle 80 N m with hip 340 N m
+    (the hip's reaction gives Fx = 480 N, the CoP 0.089 m, inside the sole, |Fx| / Fz = 0.70)
+    is above the URDF's 70 N m yet contact-feasible, so under the contact it is applied as
+    commanded; under the box support the simulation clips it to 70 N m."""
+    from pinbal.library import LibraryPolicy
+    from pinbal.solvers.boxddp import Solution
+
+    body = load_body("two_link")
+    x, u = np.zeros(4), np.array([80.0, 340.0])
+    knot = Solution(xs=np.array([x, x]), us=u[None], k=np.zeros((1, 2)), K=np.zeros((1, 2, 4)), Vx=None, Vxx=None,
+                    cost=0.0, iterations=0, converged=True, reason="")
+    problem = BalanceProblem(body, 0.0, CONTACT)
+    assert _keeps_contact(problem.contact, x, u)
+    sim = simulate(problem.dynamics, x, LibraryPolicy(body, [knot]), 1, contact=problem.contact)
+    assert sim.contact_failure is None
+    np.testing.assert_array_equal(sim.us[0], u)
+    box = BalanceProblem(body, 0.0)
+    np.testing.assert_array_equal(simulate(box.dynamics, x, LibraryPolicy(body, [knot]), 1).us[0], [70.0, 340.0])
