@@ -10,35 +10,46 @@ The counts and the grid are the library's ``pinbal.settings.BalanceSettings``.
    pushes and any halving rungs in between) becomes a library trajectory.
 2. Random starts: ``random_starts`` seeded states near the grid (the upright body just after a
    uniformly drawn push in the grid's range, plus normal noise of ANGLE_NOISE rad on the angles
-   and VELOCITY_NOISE rad/s on the velocities), each solved from its nearest library neighbour's
-   policy and the LQR (``optimize.best_of``); the balanced ones join the library.
-3. Exchange sweeps: every start (all trajectories, in order of push) is re-solved by box-DDP
-   warm-started from each neighbour in that order, three ways: from the closed-loop rollout of the
-   neighbour's optimal feedback law (``policy_guess``), from its control sequence played
-   open loop (``controls_guess``) and from its states and controls as a multiple-shooting start
-   (``states_guess``; these two from balanced neighbours only). The result replaces the start's
-   trajectory when it ranks better (``optimize.rank``: not falling first, then feasible, then
-   cost). Each guess is screened for ``screen_iterations`` iterations and refined (up to
-   ``exchange_iterations``) only when the screen already ranks better (falls, then cost; a screen may
-   still have gaps). Every solve keeps the joint bounds as constraints, warm-started with the
-   neighbour's multipliers (``optimize.warm_solve``). Sweeps repeat until one improves nothing
-   (at most ``max_sweeps``). Every improvement is logged: push, neighbour, guess, old and new cost, old
-   and new falls.
+   and VELOCITY_NOISE rad/s on the velocities), each solved from the policy of its nearest ladder
+   trajectory (by push) and the LQR (``optimize.best_of``); the balanced ones join the library.
+   The solves are independent tasks.
+3. Exchange rounds: every start is re-solved by box-DDP warm-started from each of its NEIGHBOURS
+   nearest starts (a k-d tree over the start states x_0, in the policy's metric below), three
+   ways: from the closed-loop rollout of the neighbour's optimal feedback law (``policy_guess``),
+   from its control sequence played open loop (``controls_guess``) and from its states and
+   controls as a multiple-shooting start (``states_guess``; these two from balanced neighbours
+   only). Each guess is screened for ``screen_iterations`` iterations and refined (up to
+   ``exchange_iterations``) only when the screen already ranks better (falls, then cost; a screen
+   may still have gaps); every solve keeps the joint bounds as constraints, warm-started with
+   the neighbour's multipliers (``optimize.warm_solve``). A candidate improves its start when it
+   ranks better (``optimize.rank``: not falling first, then feasible, then cost). All candidates
+   of a round are solved from the library as the round began, as independent tasks; then each
+   start takes its best improving candidate (the first of equals, in the order neighbour by
+   distance, then policy, controls, states), starts in order of push. Rounds repeat until one
+   improves nothing (at most ``max_sweeps``). Every improvement is logged: round ("sweep"), push,
+   neighbour, guess, old and new cost, old and new falls.
+
+The tasks run on an engine (``pinbal.engine``: this process, a process pool or Ray); as each task
+is a pure function of its arguments, the library is the same on every engine and worker count.
+``Library.solves`` counts the solves of each step (the cost model of bench/README.md).
 
 Policy: u(x) = clip(u_i + K_i (x - x_i)) of the library knot i nearest to x over all knots of
 all trajectories, in the scaled metric |W (x - x_i)| with W = diag(1/q_scale, ..., 1/v_scale, ...):
 angles divided by ANGLE_SCALE rad, velocities by VELOCITY_SCALE rad/s (a velocity error of
 1 rad/s counts like an angle error of 0.25 rad). The time index plays no role (the policy is
-time-invariant, as the paper's).
+time-invariant, as the paper's). The nearest knot is found by a k-d tree (``scipy.spatial.cKDTree``).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from pinbal.body import Body
+from pinbal.body import Body, load_body
+from pinbal.engine import SerialEngine
 from pinbal.optimize import best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solve
 from pinbal.perturbation import pushed_state
 from pinbal.problem import BalanceProblem
@@ -49,6 +60,7 @@ ANGLE_NOISE = 0.01  # rad
 VELOCITY_NOISE = 0.05  # rad/s
 ANGLE_SCALE = 0.25  # rad
 VELOCITY_SCALE = 1.0  # rad/s
+NEIGHBOURS = 2  # k, the nearest starts each start of the exchange is re-solved from
 
 
 @dataclass
@@ -72,6 +84,7 @@ class Library:
     log: list[dict] = field(default_factory=list)
     sweeps: int = 0
     settings: BalanceSettings = DEFAULT  # those of its problems
+    solves: dict[str, int] = field(default_factory=dict)  # DDP solves by step: ladder, random starts, exchange ...
 
 
 def grid_pushes(direction: int, settings: BalanceSettings = DEFAULT) -> list[float]:
@@ -82,22 +95,77 @@ def grid_pushes(direction: int, settings: BalanceSettings = DEFAULT) -> list[flo
     return sorted(grid | {direction * abs(p) for p in settings.extra_pushes}, key=abs)
 
 
-def ladder_library(
-    body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT,
-    progress: Callable[[str], None] | None = None,
-) -> Library:
-    """Step 1: the continuation ladder over ``pushes`` (one sign, increasing size)."""
-    direction = int(np.sign(pushes[0]))
-    grid = {round(p, 6) for p in pushes}
-    entries = {}
-    for push, problem, solution, seed, _solves in ladder_solutions(body, pushes, settings, progress):
-        entries[push] = Entry(push, problem, solution, seed, round(push, 6) in grid)
-    return Library(body, direction, entries, settings=settings)
+SERIAL = SerialEngine()
+
+
+def metric_weights(joints: int) -> np.ndarray:
+    """The diagonal of W: 1/ANGLE_SCALE for the angles, 1/VELOCITY_SCALE for the velocities."""
+    return np.concatenate((np.full(joints, 1 / ANGLE_SCALE), np.full(joints, 1 / VELOCITY_SCALE)))
 
 
 def controls_guess(solution: Solution) -> Guess:
     """A neighbour's control sequence, played open loop."""
     return Guess(us=solution.us, xs=solution.xs, K=np.zeros_like(solution.K))
+
+
+GUESSES = {"policy": policy_guess, "controls": controls_guess, "states": states_guess}
+
+
+def body_key(body: Body) -> tuple[str, float]:
+    """What a task carries of the body, (source, foot scale): its worker loads the body once."""
+    return body.source, body.foot_scale
+
+
+@lru_cache(maxsize=8)
+def _body(source: str, foot_scale: float) -> Body:
+    return load_body(source, foot_scale)
+
+
+def _lean(solution: Solution) -> Solution:
+    """The solution without its value function (the library never reads Vx, Vxx): lighter to send and keep."""
+    return replace(solution, Vx=np.empty(0), Vxx=np.empty(0))
+
+
+# ---------------------------------------------------------------- tasks (pinbal.engine runs them)
+def solve_ladder(body: tuple[str, float], pushes: list[float], settings: BalanceSettings) -> list[tuple]:
+    """Step 1 as one task: the ladder's accepted rungs as (push, solution, seed, solves)."""
+    rungs = ladder_solutions(_body(*body), pushes, settings)
+    return [(push, _lean(solution), seed, solves) for push, _problem, solution, seed, solves in rungs]
+
+
+def solve_random_start(body: tuple[str, float], settings: BalanceSettings, push: float, x0: np.ndarray,
+                       nearest: Solution) -> tuple[str, Solution, int, bool]:
+    """One random start of step 2, from its nearest ladder trajectory: (seed, solution, solves, balanced)."""
+    problem = BalanceProblem(_body(*body), push, settings, start=x0)
+    seed, solution, solves = best_of(problem, nearest, explore=False)
+    return seed, _lean(solution), solves, not any(rank(problem, solution)[:2])
+
+
+def solve_candidate(body: tuple[str, float], settings: BalanceSettings, push: float, x0: np.ndarray,
+                    old: tuple, source: Solution, kind: str) -> tuple[Solution | None, tuple, int]:
+    """One exchange candidate of step 3 for the start (push, x0) ranked ``old``, from the neighbour's
+    solution ``source`` by the guess ``kind``: (the candidate if it improves the start, else None;
+    its rank; its solves)."""
+    problem = BalanceProblem(_body(*body), push, settings, start=x0)
+    candidate = warm_solve(problem, GUESSES[kind](source), source, settings.screen_iterations)
+    new, solves = rank(problem, candidate), 1
+    if not candidate.converged and (new[0], new[2]) < (old[0], old[2]):  # promising: refine it
+        candidate = warm_solve(problem, states_guess(candidate), candidate, settings.exchange_iterations)
+        new, solves = rank(problem, candidate), 2
+    # never adopt a diverged trajectory; a cost must improve by more than rounding
+    improves = bool(np.isfinite(new[2])) and new < old and (new[:2] < old[:2] or new[2] < old[2] * (1 - 1e-6))
+    return (_lean(candidate) if improves else None), new, solves
+
+
+# ---------------------------------------------------------------- the steps
+def ladder_library(body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, engine=SERIAL) -> Library:
+    """Step 1: the continuation ladder over ``pushes`` (one sign, increasing size), one task."""
+    grid = {round(p, 6) for p in pushes}
+    [rungs] = engine.map(solve_ladder, [(body_key(body), pushes, settings)])
+    entries = {push: Entry(push, BalanceProblem(body, push, settings), solution, seed, round(push, 6) in grid)
+               for push, solution, seed, _solves in rungs}
+    return Library(body, int(np.sign(pushes[0])), entries, settings=settings,
+                   solves={"ladder": sum(rung[3] for rung in rungs)})
 
 
 def random_start_states(
@@ -117,56 +185,74 @@ def random_start_states(
     return starts
 
 
-def add_random_starts(library: Library, seed: int = 0, progress: Callable[[str], None] | None = None) -> Library:
-    """Step 2, in place: solve ``settings.random_starts`` seeded random starts and add the balanced ones."""
-    settings = library.settings
-    pushes = sorted(library.entries, key=abs)
-    for push, x0 in random_start_states(library.body, pushes, settings.random_starts, seed, settings.limit_margin):
-        nearest = library.entries[min(pushes, key=lambda p: abs(p - push))]
-        problem = BalanceProblem(library.body, push, settings, start=x0)
-        seed_name, solution, _ = best_of(problem, nearest.solution, explore=False)
-        balanced = not any(rank(problem, solution)[:2])
+def add_random_starts(library: Library, seed: int = 0, engine=SERIAL,
+                      progress: Callable[[str], None] | None = None) -> Library:
+    """Step 2, in place: solve ``settings.random_starts`` seeded random starts (independent tasks)
+    and add the balanced ones."""
+    settings, body = library.settings, library.body
+    ladder = sorted(library.entries, key=abs)
+    starts = random_start_states(body, ladder, settings.random_starts, seed, settings.limit_margin)
+    handles = {push: engine.put(library.entries[push].solution) for push in ladder}
+    nearest = [min(ladder, key=lambda p, push=push: abs(p - push)) for push, _ in starts]
+    results = engine.map(solve_random_start, [(body_key(body), settings, push, x0, handles[near])
+                                              for (push, x0), near in zip(starts, nearest)])
+    for (push, x0), (seed_name, solution, _solves, balanced) in zip(starts, results):
         if balanced:
+            problem = BalanceProblem(body, push, settings, start=x0)
             library.entries[push] = Entry(push, problem, solution, f"random start ({seed_name})", False)
         if progress is not None:
             progress(f"random start {push:+.3f} N s: cost {solution.cost:.4f}, {'kept' if balanced else 'falls, dropped'}")
+    library.solves["random starts"] = sum(result[2] for result in results)
     return library
 
 
-def exchange(library: Library, progress: Callable[[str], None] | None = None) -> Library:
-    """Step 3: exchange sweeps between neighbouring starts, in place; returns the library."""
-    guesses = {"policy": policy_guess, "controls": controls_guess, "states": states_guess}
-    settings = library.settings
-    iterations = settings.exchange_iterations
-    for sweep in range(1, settings.max_sweeps + 1):
-        improved = 0
-        starts = sorted(library.entries)
-        for index, push in enumerate(starts):
-            for neighbour in starts[max(0, index - 1): index] + starts[index + 1: index + 2]:
-                for kind, make_guess in guesses.items():
-                    entry, source = library.entries[push], library.entries[neighbour].solution
-                    neighbour_entry = library.entries[neighbour]
-                    if kind != "policy" and rank(neighbour_entry.problem, source)[0]:
-                        continue  # a falling neighbour's controls or states only fall again
-                    candidate = warm_solve(entry.problem, make_guess(source), source, settings.screen_iterations)
-                    old, new = rank(entry.problem, entry.solution), rank(entry.problem, candidate)
-                    if not candidate.converged and (new[0], new[2]) < (old[0], old[2]):  # promising: refine it
-                        candidate = warm_solve(entry.problem, states_guess(candidate), candidate, iterations)
-                        new = rank(entry.problem, candidate)
-                    if not np.isfinite(new[2]):  # never adopt a diverged trajectory
-                        continue
-                    if new < old and (new[:2] < old[:2] or new[2] < old[2] * (1 - 1e-6)):
-                        library.log.append({
-                            "sweep": sweep, "push": push, "neighbour": neighbour, "guess": kind,
-                            "old_cost": old[2], "new_cost": new[2], "old_falls": old[0], "new_falls": new[0],
-                            "old_infeasible": old[1], "new_infeasible": new[1], "improvement": old[2] - new[2],
-                        })
-                        library.entries[push] = Entry(push, entry.problem, candidate,
-                                                      f"exchange from {neighbour:+g} ({kind})", entry.on_grid)
-                        improved += 1
-                        if progress is not None:
-                            progress(f"sweep {sweep}: {push:+g} improved from {neighbour:+g} ({kind}): "
-                                     f"{old[2]:.4f} -> {new[2]:.4f}")
+def nearest_starts(body: Body, entries: list[Entry], k: int = NEIGHBOURS) -> list[list[int]]:
+    """For every entry, the indices of its k nearest others by start state, nearest first (a k-d
+    tree in the policy's metric |W (x_0 - x_0')|)."""
+    states = np.array([entry.problem.x0 for entry in entries]) * metric_weights(body.nq)
+    count = min(k + 1, len(entries))
+    _, found = cKDTree(states).query(states, k=count)
+    found = np.asarray(found).reshape(len(entries), count)
+    return [[int(j) for j in row if j != i][:k] for i, row in enumerate(found)]
+
+
+def exchange_round(library: Library, sweep: int, engine=SERIAL, progress: Callable[[str], None] | None = None) -> int:
+    """One round of step 3, in place: every candidate solved from the library as it is now, then
+    each start's best improvement applied; returns the number of starts improved."""
+    pushes = sorted(library.entries)
+    entries = [library.entries[p] for p in pushes]
+    ranks = [rank(entry.problem, entry.solution) for entry in entries]
+    handles = [engine.put(entry.solution) for entry in entries]
+    # a falling neighbour's controls or states only fall again: its policy only
+    jobs = [(i, j, kind) for i, near in enumerate(nearest_starts(library.body, entries)) for j in near
+            for kind in GUESSES if kind == "policy" or not ranks[j][0]]
+    key = body_key(library.body)
+    results = engine.map(solve_candidate, [(key, library.settings, pushes[i], entries[i].problem.x0, ranks[i], handles[j], kind)
+                                           for i, j, kind in jobs])
+    library.solves["exchange screens"] = library.solves.get("exchange screens", 0) + len(jobs)
+    library.solves["exchange refines"] = library.solves.get("exchange refines", 0) + sum(r[2] - 1 for r in results)
+    best: dict[int, tuple] = {}
+    for (i, j, kind), (candidate, new, _solves) in zip(jobs, results):
+        if candidate is not None and (i not in best or new < best[i][2]):
+            best[i] = (j, kind, new, candidate)
+    for i, (j, kind, new, candidate) in sorted(best.items()):
+        old, push, neighbour = ranks[i], pushes[i], pushes[j]
+        library.log.append({
+            "sweep": sweep, "push": push, "neighbour": neighbour, "guess": kind,
+            "old_cost": old[2], "new_cost": new[2], "old_falls": old[0], "new_falls": new[0],
+            "old_infeasible": old[1], "new_infeasible": new[1], "improvement": old[2] - new[2],
+        })
+        library.entries[push] = Entry(push, entries[i].problem, candidate, f"exchange from {neighbour:+g} ({kind})",
+                                      entries[i].on_grid)
+        if progress is not None:
+            progress(f"round {sweep}: {push:+g} improved from {neighbour:+g} ({kind}): {old[2]:.4f} -> {new[2]:.4f}")
+    return len(best)
+
+
+def exchange(library: Library, engine=SERIAL, progress: Callable[[str], None] | None = None) -> Library:
+    """Step 3: exchange rounds until one improves nothing (at most ``max_sweeps``), in place; returns the library."""
+    for sweep in range(1, library.settings.max_sweeps + 1):
+        improved = exchange_round(library, sweep, engine, progress)
         library.sweeps = sweep
         if improved == 0:
             break
@@ -175,31 +261,29 @@ def exchange(library: Library, progress: Callable[[str], None] | None = None) ->
 
 def build_library(
     body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, seed: int = 0,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[str], None] | None = None, engine=SERIAL,
 ) -> Library:
-    """Steps 1-3 of the module docstring."""
-    library = ladder_library(body, pushes, settings, progress)
-    add_random_starts(library, seed, progress)
-    return exchange(library, progress)
-
+    """Steps 1-3 of the module docstring, their tasks on ``engine`` (pinbal.engine)."""
+    library = ladder_library(body, pushes, settings, engine)
+    add_random_starts(library, seed, engine, progress)
+    return exchange(library, engine, progress)
 
 class LibraryPolicy:
     """Nearest-knot local linear policy over the library trajectories (see module docstring)."""
 
     def __init__(self, body: Body, solutions: list[Solution]):
-        n = body.nq
         self.trajectories = len(solutions)
-        self.weights = np.concatenate((np.full(n, 1 / ANGLE_SCALE), np.full(n, 1 / VELOCITY_SCALE)))
+        self.weights = metric_weights(body.nq)
         self.xs = np.concatenate([s.xs[:-1] for s in solutions])
         self.us = np.concatenate([s.us for s in solutions])
         self.K = np.concatenate([s.K for s in solutions])
-        self.scaled = self.xs * self.weights
+        self.tree = cKDTree(self.xs * self.weights)
         self.limit = body.tau_limit
         self.chosen: list[int] = []
 
     def nearest(self, x: np.ndarray) -> int:
-        """The knot i nearest to x in the scaled metric |W (x - x_i)|."""
-        return int(np.argmin(np.sum((self.scaled - x * self.weights) ** 2, axis=1)))
+        """The knot i nearest to x in the scaled metric |W (x - x_i)| (the k-d tree's exact search)."""
+        return int(self.tree.query(x * self.weights)[1])
 
     def __call__(self, _i: int, x: np.ndarray) -> np.ndarray:
         """u(x) = clip(u_i + K_i (x - x_i)) of the nearest knot i (the step index plays no role)."""

@@ -1,0 +1,204 @@
+"""Where independent tasks run: in this process, in a local process pool, or on Ray.
+
+An engine has one job: ``engine.map(function, arguments)`` calls ``function(*args)`` for every
+tuple of ``arguments`` and returns the results in the order of ``arguments``, whatever order the
+tasks finish in (``on_result`` is called with each result as it arrives, for progress).
+``engine.put(value)`` is the handle to pass as an argument instead of a large value that several
+tasks share: a reference into Ray's object store (Ray resolves it in the worker), the value itself
+elsewhere. ``function`` must be a module-level function (workers import it by name).
+
+Tasks are pure functions of their arguments and every worker computes with one BLAS thread
+(``threadpoolctl``), so a result does not depend on the engine nor on the number of workers.
+
+- ``SerialEngine``: in this process, one task after the other;
+- ``PoolEngine(workers)``: a ``ProcessPoolExecutor``; its workers ignore Ctrl-C (the parent stops
+  them), die on SIGTERM, and exit within a second when the parent is killed outright;
+- ``RayEngine(workers, address)``: Ray tasks of one CPU each, on a local Ray started here
+  (``workers`` CPUs) or on the cluster at ``address``. Ray is imported only by this engine
+  (``pip install "pinbal[ray]"``).
+
+``stop()`` ends the running tasks at once (the pool's workers killed; Ray's tasks cancelled and
+a Ray started here shut down): what they had not returned is lost, what was written stays.
+``close()`` releases the workers after a normal end. ``nested()`` is the engine a task running on
+this engine gives its own subtasks: serial inside a pool worker, Ray inside a Ray task.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, Callable, Sequence
+
+from threadpoolctl import threadpool_limits
+
+from pinbal.errors import InputError
+
+ENGINES = ("local", "ray")
+
+
+class Engine:
+    """The interface (module docstring); the base runs nothing itself."""
+
+    def map(self, function: Callable, arguments: Sequence[tuple], on_result: Callable | None = None) -> list:
+        """[function(*args) for args in arguments], each task on this engine."""
+        raise NotImplementedError
+
+    def put(self, value: Any) -> Any:
+        """A handle on ``value`` to pass to several tasks: the value itself."""
+        return value
+
+    def nested(self) -> Engine:
+        """The engine of a task's own subtasks: serial, in the task's process."""
+        return SerialEngine()
+
+    def stop(self) -> None:
+        """End the running tasks at once: nothing runs outside the caller's thread."""
+
+    def close(self) -> None:
+        """Release the workers: there are none."""
+
+
+class SerialEngine(Engine):
+    """The tasks in this process, in order."""
+
+    def map(self, function: Callable, arguments: Sequence[tuple], on_result: Callable | None = None) -> list:
+        """[function(*args) for args in arguments], one BLAS thread."""
+        results = []
+        with threadpool_limits(1):
+            for args in arguments:
+                results.append(function(*args))
+                if on_result is not None:
+                    on_result(results[-1])
+        return results
+
+
+def _start_worker() -> None:
+    """In a pool worker: leave interrupts to the parent (ignore Ctrl-C, which the terminal sends to
+    the whole process group; die at once on the parent's SIGTERM, not through the handler inherited
+    by fork), exit when the parent dies without stopping us (SIGKILL), compute with one BLAS thread."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+    threadpool_limits(1)
+
+
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+class PoolEngine(Engine):
+    """The tasks in a pool of ``workers`` processes."""
+
+    def __init__(self, workers: int):
+        self.pool = ProcessPoolExecutor(workers, initializer=_start_worker)
+
+    def map(self, function: Callable, arguments: Sequence[tuple], on_result: Callable | None = None) -> list:
+        """[function(*args) for args in arguments], the tasks queued on the pool at once."""
+        futures = [self.pool.submit(function, *args) for args in arguments]
+        for future in as_completed(futures):
+            if on_result is not None:
+                on_result(future.result())
+        return [future.result() for future in futures]
+
+    def stop(self) -> None:
+        """Cancel the queued tasks and kill the running ones (left alone, the pool would wait for them)."""
+        workers = list(self.pool._processes.values())  # no public handle on them before Python 3.14
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for worker in workers:
+            worker.terminate()
+        for worker in workers:
+            worker.join()
+
+    def close(self) -> None:
+        """Shut the pool down."""
+        self.pool.shutdown()
+
+
+def _in_ray_worker(function: Callable, *args):
+    """A Ray task: ``function(*args)`` with one BLAS thread."""
+    with threadpool_limits(1):
+        return function(*args)
+
+
+class RayEngine(Engine):
+    """The tasks as Ray tasks of one CPU each, on a Ray started here or on the cluster at ``address``.
+
+    Constructed inside a Ray task (``nested``), it uses the Ray that runs the task."""
+
+    def __init__(self, workers: int | None = None, address: str | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise InputError('the ray engine needs Ray: pip install "pinbal[ray]"') from None
+        self.ray = ray
+        self.owned = not ray.is_initialized()
+        if self.owned:
+            options = {"num_cpus": workers} if address is None else {"address": address}
+            ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **options)
+        self.task = ray.remote(num_cpus=1)(_in_ray_worker)
+        self.pending: list = []
+
+    def map(self, function: Callable, arguments: Sequence[tuple], on_result: Callable | None = None) -> list:
+        """[function(*args) for args in arguments], all submitted at once as Ray tasks."""
+        refs = [self.task.remote(function, *args) for args in arguments]
+        self.pending += refs
+        waiting = list(refs)
+        while waiting:
+            done, waiting = self.ray.wait(waiting, num_returns=1)
+            if on_result is not None:
+                on_result(self.ray.get(done[0]))
+        results = self.ray.get(refs)
+        self.pending = [ref for ref in self.pending if ref not in set(refs)]
+        return results
+
+    def put(self, value: Any) -> Any:
+        """A reference into Ray's object store, resolved in the task that receives it."""
+        return self.ray.put(value)
+
+    def nested(self) -> Engine:
+        """Ray again: a Ray task's subtasks are Ray tasks."""
+        return _NestedRay()
+
+    def stop(self) -> None:
+        """Cancel every task submitted here (and the tasks they submitted); shut down a Ray started here."""
+        for ref in self.pending:
+            self.ray.cancel(ref, force=True)
+        self.pending = []
+        self.close()
+
+    def close(self) -> None:
+        """Shut down a Ray started here (one at ``address`` stays up)."""
+        if self.owned and self.ray.is_initialized():
+            self.ray.shutdown()
+
+
+class _NestedRay:
+    """A picklable stand-in for the RayEngine of a task's subtasks, made in the worker on first use."""
+
+    def __getattr__(self, name: str):
+        engine = self.__dict__.get("engine")
+        if engine is None:
+            engine = self.__dict__["engine"] = RayEngine()
+        return getattr(engine, name)
+
+    def __getstate__(self) -> dict:
+        return {}
+
+    def __setstate__(self, state: dict) -> None:
+        """Nothing: the worker makes its own RayEngine."""
+
+
+def make_engine(name: str, workers: int, address: str | None = None):
+    """The engine ``name`` (ENGINES) with ``workers`` workers (on a Ray started here); ``local``
+    with one worker is serial, in this process."""
+    if name not in ENGINES:
+        raise InputError(f"engine '{name}' is not one of {', '.join(ENGINES)}")
+    if address is not None and name != "ray":
+        raise InputError("--address needs --engine ray")
+    if name == "ray":
+        return RayEngine(workers, address)
+    return SerialEngine() if workers == 1 else PoolEngine(workers)
