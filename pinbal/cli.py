@@ -56,6 +56,23 @@ def _common_options(command):
     return command
 
 
+def _engine_options(command):
+    """--starts, --engine, --address: the libraries' random starts and where their solves run."""
+    options = [
+        click.option("--starts", type=click.IntRange(min=0), default=None,
+                     help="Random starts per library (seeded states near the push grid, solved and exchanged) "
+                          f"[default: {DEFAULT.random_starts}, 1 with --quick]."),
+        click.option("--engine", type=click.Choice(("local", "ray")), default="local", show_default=True,
+                     help='Where the solves run: local, a process pool of --jobs workers; ray, Ray tasks '
+                          '(pip install "pinbal[ray]"), on a Ray of --jobs CPUs started here or at --address. '
+                          "Same results either way."),
+        click.option("--address", default=None, help="A running Ray cluster's address (with --engine ray)."),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False, support="box", friction=DEFAULT.friction):
     from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
@@ -207,16 +224,15 @@ def template():
               help="box: the paper's ankle torque bound; contact: the foot as a real support (cached apart).")
 @click.option("--friction", type=float, default=DEFAULT.friction, show_default=True,
               help="Friction coefficient of the foot on the ground (with --support contact).")
-def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
+@_engine_options
+def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, starts, engine, address):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
     Measured on 2 cores: the full run 11 to 20 minutes, --body one_link about 1.
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
     SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only."""
-    if jobs is not None and jobs < 1:
-        click.echo("pinbal: error: --jobs must be at least 1", err=True)
-        sys.exit(2)
+    _check_engine(jobs, engine, address)
     from pinbal.body import load_body
 
     try:
@@ -231,7 +247,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
     from pinbal.results import direction_label
 
     report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies,
-                              support=support, friction=friction)
+                              support=support, friction=friction, starts=starts, engine=engine, address=address)
     for result in report["results"]:
         for controller in ("ddp", "lqr"):
             rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: abs(r["push"]))
@@ -245,6 +261,69 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction):
     click.echo(f"claims: {headline(report['claims'])} Exchange improvements: "
                f"{sum(len(r['log']['improvements']) for r in report['results'])}; "
                f"{report['timing']['seconds']:.0f} s; written to {out_dir}")
+
+
+def _check_engine(jobs, engine, address):
+    """--jobs and --address as one line on a bad one (status 2)."""
+    if jobs is not None and jobs < 1:
+        click.echo("pinbal: error: --jobs must be at least 1", err=True)
+        sys.exit(2)
+    if address is not None and engine != "ray":
+        click.echo("pinbal: error: --address needs --engine ray", err=True)
+        sys.exit(2)
+
+
+@cli.command()
+@click.argument("body_name", metavar="BODY")
+@click.option("--foot-scale", type=float, default=1.0, show_default=True,
+              help="Foot size relative to the URDF's; scales the ankle torque limit (0.5 = half foot).")
+@click.option("--direction", type=click.Choice(("forward", "backward", "both")), default="both", show_default=True,
+              help="The push direction(s), one library each.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the random starts.")
+@click.option("--quick", is_flag=True, help="The grid of reproduce --quick (5 N s up to 20, plus 17.5), one sweep.")
+@click.option("--horizon", type=float, default=DEFAULT.horizon, show_default=True,
+              help=f"Optimization horizon, s, above 0.1 and at most {MAX_HORIZON:g}.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
+              show_default=True, help="Folder of the cache (the layout of pinbal reproduce, which reuses it).")
+@click.option("--jobs", type=int, default=None, help="Workers [default: all cores].")
+@_engine_options
+def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, jobs, starts, engine, address):
+    """Build the trajectory library of a body: the push ladder, N seeded random starts, exchange.
+
+    Writes OUT/cache/BODY_foot<f>/<direction>/library.npz and exchange_log.json, atomically, as
+    pinbal reproduce does (which then reuses them); resumable: a library already there with the
+    same settings and seed is kept. Ctrl-C stops the solves at once (status 130).
+
+    \b
+    Example (measured on 2 loaded cores: @@TIME@@):
+      pinbal library two_link --starts 200 --direction forward --engine ray
+    """
+    _check_engine(jobs, engine, address)
+    import os
+    from dataclasses import replace
+
+    from pinbal.engine import make_engine
+    from pinbal.libraries import write_libraries
+    from pinbal.results import direction_label
+    from pinbal.settings import QUICK
+
+    try:
+        if not 0.1 < horizon <= MAX_HORIZON:
+            raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
+        settings = replace(QUICK if quick else DEFAULT, horizon=horizon)
+        settings = settings if starts is None else replace(settings, random_starts=starts)
+        directions = {"forward": (1,), "backward": (-1,), "both": (-1, 1)}[direction]
+        from pinbal.body import load_body
+
+        load_body(body_name, foot_scale)  # a bad body or foot: one line, before any worker starts
+        run = make_engine(engine, jobs or os.cpu_count() or 1, address)
+    except InputError as error:
+        _fail(error)
+    for s in write_libraries(body_name, foot_scale, directions, settings, seed, out_dir, run):
+        solves = ", ".join(f"{key} {value}" for key, value in s["solves"].items())
+        click.echo(f"{s['body']} foot {s['foot']:g} {direction_label(s['direction'])}: "
+                   f"{'cached' if s['cached'] else 'built'}, {s['trajectories']} trajectories, {s['sweeps']} rounds, "
+                   f"{s['improvements']} improvements; solves: {solves}; {s['seconds']:.1f} s; in {s['folder']}")
 
 
 @cli.command()

@@ -74,6 +74,9 @@ class SerialEngine(Engine):
         return results
 
 
+SERIAL = SerialEngine()
+
+
 def _start_worker() -> None:
     """In a pool worker: leave interrupts to the parent (ignore Ctrl-C, which the terminal sends to
     the whole process group; die at once on the parent's SIGTERM, not through the handler inherited

@@ -49,7 +49,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pinbal.body import Body, load_body
-from pinbal.engine import SerialEngine
+from pinbal.engine import SERIAL, Engine
 from pinbal.optimize import best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solve
 from pinbal.perturbation import pushed_state
 from pinbal.problem import BalanceProblem
@@ -93,9 +93,6 @@ def grid_pushes(direction: int, settings: BalanceSettings = DEFAULT) -> list[flo
     count = int(round(settings.largest_push / settings.grid_step))
     grid = {float(direction * settings.grid_step * i) for i in range(1, count + 1)}
     return sorted(grid | {direction * abs(p) for p in settings.extra_pushes}, key=abs)
-
-
-SERIAL = SerialEngine()
 
 
 def metric_weights(joints: int) -> np.ndarray:
@@ -158,7 +155,7 @@ def solve_candidate(body: tuple[str, float], settings: BalanceSettings, push: fl
 
 
 # ---------------------------------------------------------------- the steps
-def ladder_library(body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, engine=SERIAL) -> Library:
+def ladder_library(body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, engine: Engine = SERIAL) -> Library:
     """Step 1: the continuation ladder over ``pushes`` (one sign, increasing size), one task."""
     grid = {round(p, 6) for p in pushes}
     [rungs] = engine.map(solve_ladder, [(body_key(body), pushes, settings)])
@@ -185,7 +182,7 @@ def random_start_states(
     return starts
 
 
-def add_random_starts(library: Library, seed: int = 0, engine=SERIAL,
+def add_random_starts(library: Library, seed: int = 0, engine: Engine = SERIAL,
                       progress: Callable[[str], None] | None = None) -> Library:
     """Step 2, in place: solve ``settings.random_starts`` seeded random starts (independent tasks)
     and add the balanced ones."""
@@ -216,7 +213,7 @@ def nearest_starts(body: Body, entries: list[Entry], k: int = NEIGHBOURS) -> lis
     return [[int(j) for j in row if j != i][:k] for i, row in enumerate(found)]
 
 
-def exchange_round(library: Library, sweep: int, engine=SERIAL, progress: Callable[[str], None] | None = None) -> int:
+def exchange_round(library: Library, sweep: int, engine: Engine = SERIAL, progress: Callable[[str], None] | None = None) -> int:
     """One round of step 3, in place: every candidate solved from the library as it is now, then
     each start's best improvement applied; returns the number of starts improved."""
     pushes = sorted(library.entries)
@@ -249,7 +246,7 @@ def exchange_round(library: Library, sweep: int, engine=SERIAL, progress: Callab
     return len(best)
 
 
-def exchange(library: Library, engine=SERIAL, progress: Callable[[str], None] | None = None) -> Library:
+def exchange(library: Library, engine: Engine = SERIAL, progress: Callable[[str], None] | None = None) -> Library:
     """Step 3: exchange rounds until one improves nothing (at most ``max_sweeps``), in place; returns the library."""
     for sweep in range(1, library.settings.max_sweeps + 1):
         improved = exchange_round(library, sweep, engine, progress)
@@ -261,7 +258,7 @@ def exchange(library: Library, engine=SERIAL, progress: Callable[[str], None] | 
 
 def build_library(
     body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, seed: int = 0,
-    progress: Callable[[str], None] | None = None, engine=SERIAL,
+    progress: Callable[[str], None] | None = None, engine: Engine = SERIAL,
 ) -> Library:
     """Steps 1-3 of the module docstring, their tasks on ``engine`` (pinbal.engine)."""
     library = ladder_library(body, pushes, settings, engine)

@@ -2,15 +2,19 @@
 
 Tasks are (body, foot scale, direction). Each task writes into OUT/cache/<body>_foot<f>/<dir>/:
 
-- ``library.npz`` and ``exchange_log.json``: the trajectory library after the exchange sweeps;
+- ``library.npz`` and ``exchange_log.json``: the trajectory library after the exchange rounds,
+  with the settings and seed it was built with (another ``--starts`` or seed rebuilds it; ``pinbal
+  library`` writes the same two files);
 - ``<push>_<controller>.json`` per push and controller, and ``<push>_<controller>.npz`` (the
   simulated closed loop, ``pinbal.trajectory_file``; docs/outputs.md), written atomically as soon as computed. A rerun reuses
   every readable cache entry and recomputes missing or corrupt ones.
 
-Interrupted (Ctrl-C, or SIGTERM through ``pinbal.cli``), the pool's workers are killed at once
-and the temporary files they were writing deleted: the cache holds complete entries only. Workers
-whose parent was killed outright (SIGKILL) exit within a second; the next run deletes what they
-were writing.
+The tasks run on an engine (``pinbal.engine``): the local process pool (each task builds its
+library in its worker) or Ray (a task's library solves are Ray tasks too); the results are the
+same. Interrupted (Ctrl-C, or SIGTERM through ``pinbal.cli``), the pool's workers are killed, or
+the Ray tasks cancelled, at once and the temporary files they were writing deleted: the cache
+holds complete entries only. Pool workers whose parent was killed outright (SIGKILL) exit within
+a second; the next run deletes what they were writing.
 
 Controllers per push: ``ddp`` (the push's own library trajectory and its local feedback law
 u = u_i + K_i (x - x_i), as ``pinbal solve``), ``library`` (the nearest-knot policy over the
@@ -24,10 +28,7 @@ import csv
 import io
 import json
 import os
-import signal
-import threading
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from pathlib import Path
 
@@ -36,6 +37,7 @@ from tqdm import tqdm
 
 from pinbal.body import BUILT_IN_BODIES, Body, load_body
 from pinbal.claims import write_claims
+from pinbal.engine import SERIAL, Engine, make_engine
 from pinbal.errors import Terminated
 from pinbal.library import Entry, Library, LibraryPolicy, build_library, grid_pushes
 from pinbal.problem import BalanceProblem
@@ -77,8 +79,9 @@ def _write_summary(path: Path, summary: dict, sim) -> None:
     write_json(path, summary)
 
 
-def save_library(folder: Path, library: Library) -> None:
-    """folder/library.npz (the trajectories by push) and folder/exchange_log.json, atomically."""
+def save_library(folder: Path, library: Library, seed: int = 0) -> None:
+    """folder/library.npz (the trajectories by push, the settings and random-start seed) and
+    folder/exchange_log.json (the improvements and the solves by step), atomically."""
     pushes = sorted(library.entries, key=abs)
     entries = [library.entries[p] for p in pushes]
 
@@ -89,16 +92,21 @@ def save_library(folder: Path, library: Library) -> None:
                 seeds=np.array([e.seed for e in entries]), costs=np.array([e.solution.cost for e in entries]),
                 xs=np.stack([e.solution.xs for e in entries]), us=np.stack([e.solution.us for e in entries]),
                 K=np.stack([e.solution.K for e in entries]), sweeps=np.array(library.sweeps),
+                settings=np.array(repr(library.settings)), seed=np.array(seed),
             )
     atomic_write(folder / "library.npz", write_npz)
-    write_json(folder / "exchange_log.json", {"sweeps": library.sweeps, "improvements": library.log})
+    write_json(folder / "exchange_log.json", {"sweeps": library.sweeps, "improvements": library.log,
+                                              "solves": library.solves})
 
 
-def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT) -> Library | None:
-    """The library ``save_library`` wrote, or None when it is missing, corrupt or has a diverged trajectory."""
+def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT, seed: int = 0) -> Library | None:
+    """The library ``save_library`` wrote, or None when it is missing, corrupt, has a diverged
+    trajectory or was built with other settings or another seed."""
     try:
         log = json.loads((folder / "exchange_log.json").read_text())
         with np.load(folder / "library.npz") as data:
+            if str(data["settings"]) != repr(settings) or int(data["seed"]) != seed:
+                return None
             if not np.all(np.isfinite(data["xs"])):
                 return None  # a library with a diverged trajectory (an older pinbal adopted them)
             entries = {}
@@ -110,14 +118,16 @@ def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT) 
                 entries[push] = Entry(push, problem, solution,
                                       str(data["seeds"][i]), bool(data["on_grid"][i]))
         direction = int(np.sign(next(iter(entries))))
-        return Library(body, direction, entries, log["improvements"], int(log["sweeps"]), settings)
+        return Library(body, direction, entries, log["improvements"], int(log["sweeps"]), settings, log["solves"])
     except Exception:
         return None
 
 
 # ---------------------------------------------------------------- one task
-def run_task(body_name: str, foot: float, direction: int, out: Path, settings: BalanceSettings = DEFAULT) -> dict:
-    """Library, exchange and the controllers for every grid push of one direction."""
+def run_task(body_name: str, foot: float, direction: int, out: Path, settings: BalanceSettings = DEFAULT,
+             engine: Engine = SERIAL) -> dict:
+    """Library, exchange and the controllers for every grid push of one direction; the library's
+    solves on ``engine``."""
     started = time.perf_counter()
     folder = task_dir(out, body_name, foot, direction, settings.support, settings.friction)
     folder.mkdir(parents=True, exist_ok=True)
@@ -137,7 +147,7 @@ def run_task(body_name: str, foot: float, direction: int, out: Path, settings: B
                 cached.append(path.name)
                 continue
             if controller != "lqr" and library is None:
-                library = build_library(body, pushes, settings)
+                library = build_library(body, pushes, settings, engine=engine)
                 save_library(folder, library)
             summary, sim = closed_loop(BalanceProblem(body, push, settings), controller, library)
             _write_summary(path, summary, sim)
@@ -179,9 +189,8 @@ def _library_controller(problem: BalanceProblem, controller: str, library: Libra
     return LibraryPolicy(body, [e.solution for p, e in library.entries.items() if abs(p - push) > 1e-9]), details
 
 
-def _run_task_star(arguments):
-    task, out, settings = arguments
-    return run_task(*task, out, settings)
+def _run_task_star(task, out, settings, engine):
+    return run_task(*task, out, settings, engine)
 
 
 # ---------------------------------------------------------------- outputs
@@ -229,50 +238,22 @@ def tasks_for(quick: bool, bodies: tuple[str, ...] = ()) -> list[tuple[str, floa
     return [(b, f, d) for b in order for f in feet for d in (-1, 1)]
 
 
-def _start_worker() -> None:
-    """In a pool worker: leave interrupts to the parent (ignore Ctrl-C, which the terminal sends to
-    the whole process group; die at once on the parent's SIGTERM, not through the handler inherited
-    by fork), and exit when the parent dies without stopping us (SIGKILL)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+def _run_on_engine(tasks: list[tuple], out: Path, settings: BalanceSettings, engine: Engine, bar) -> list[dict]:
+    """The tasks' results; on an interrupt the engine's tasks are stopped at once."""
 
+    def done(result: dict) -> None:
+        bar.set_postfix_str(f"{result['body']} foot {result['foot']:g} "
+                            f"{direction_label(result['direction'])} {result['seconds']:.0f}s")
+        bar.update()
 
-def _exit_with_parent(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(0.5)
-    os._exit(1)
-
-
-def _stop(pool: ProcessPoolExecutor, cache: Path) -> None:
-    """Cancel the queued tasks and kill the running ones, whose finished entries stay cached.
-
-    Left alone, the pool would wait for its running and queued tasks."""
-    workers = list(pool._processes.values())  # no public handle on them before Python 3.14
-    pool.shutdown(wait=False, cancel_futures=True)
-    for worker in workers:
-        worker.terminate()
-    for worker in workers:
-        worker.join()
-    remove_partial_files(cache)
-
-
-def _run_in_pool(tasks: list[tuple], out: Path, settings: BalanceSettings, workers: int, bar) -> list[dict]:
-    """The tasks' results in the order they complete; on an interrupt the workers are stopped at once."""
-    results = []
-    with ProcessPoolExecutor(workers, initializer=_start_worker) as pool:
-        try:
-            futures = [pool.submit(_run_task_star, (task, out, settings)) for task in tasks]
-            for future in as_completed(futures):
-                result = future.result()
-                results.append(result)
-                bar.set_postfix_str(f"{result['body']} foot {result['foot']:g} "
-                                    f"{direction_label(result['direction'])} {result['seconds']:.0f}s")
-                bar.update()
-        except (KeyboardInterrupt, Terminated):
-            _stop(pool, out / "cache")
-            raise
-    return results
+    try:
+        return engine.map(_run_task_star, [(task, out, settings, engine.nested()) for task in tasks], done)
+    except (KeyboardInterrupt, Terminated):
+        engine.stop()
+        remove_partial_files(out / "cache")
+        raise
+    finally:
+        engine.close()
 
 
 def figure_step(out: Path, results: list[dict]) -> list[Path]:
@@ -287,31 +268,32 @@ def figure_step(out: Path, results: list[dict]) -> list[Path]:
 
 def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_bar: bool = True,
               figures: bool = True, bodies: tuple[str, ...] = (), support: str = "box",
-              friction: float = DEFAULT.friction) -> dict:
+              friction: float = DEFAULT.friction, starts: int | None = None, engine: str = "local",
+              address: str | None = None) -> dict:
     """The reproduction into ``out`` (module docstring): settings QUICK with ``quick``, else DEFAULT,
-    with the given support of the foot (``pinbal.contact``; the contact's results cached apart)."""
+    with the given support of the foot (``pinbal.contact``; the contact's results cached apart),
+    ``starts`` random starts per library (default: the settings'), on the engine ``engine``
+    (``pinbal.engine.ENGINES``; Ray at ``address``, else started here)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     remove_partial_files(out / "cache")  # left by a run killed without clean-up (SIGKILL)
     settings = replace(QUICK if quick else DEFAULT, support=support, friction=friction)
+    if starts is not None:
+        settings = replace(settings, random_starts=starts)
     tasks = tasks_for(quick, bodies)
     jobs = jobs or os.cpu_count() or 1
     started = time.perf_counter()
     results = []
     with tqdm(total=len(tasks), desc="reproduce", unit="task", disable=not progress_bar) as bar:
-        if jobs == 1:
-            for task in tasks:
-                results.append(run_task(*task, out, settings))
-                bar.update()
-        else:
-            results = _run_in_pool(tasks, out, settings, min(jobs, len(tasks)), bar)
+        workers = jobs if engine == "ray" else min(jobs, len(tasks))
+        results = _run_on_engine(tasks, out, settings, make_engine(engine, workers, address), bar)
     results.sort(key=lambda r: (r["body"], -r["foot"], r["direction"]))
     tables = write_tables(out, results)
     claims = write_claims(out, results)
     figure_paths = figure_step(out, results) if figures else []
     exchange_rows = [{"body": r["body"], "foot": r["foot"], **entry} for r in results for entry in r["log"]["improvements"]]
     write_json(out / "exchange.json", {"improvements": exchange_rows})
-    timing = {"seconds": time.perf_counter() - started, "jobs": jobs, "quick": quick,
+    timing = {"seconds": time.perf_counter() - started, "jobs": jobs, "engine": engine, "quick": quick,
               "tasks": [{"body": r["body"], "foot": r["foot"], "direction": r["direction"],
                          "seconds": r["seconds"], "computed": len(r["computed"]), "cached": len(r["cached"])}
                         for r in results]}
