@@ -122,9 +122,14 @@ class PoolEngine(Engine):
 
 
 def _in_ray_worker(function: Callable, *args):
-    """A Ray task: ``function(*args)`` with one BLAS thread."""
-    with threadpool_limits(1):
-        return function(*args)
+    """A Ray task: ``function(*args)``, the worker's BLAS limited to one thread on its first task."""
+    global _one_blas_thread
+    if _one_blas_thread is None:
+        _one_blas_thread = threadpool_limits(1)
+    return function(*args)
+
+
+_one_blas_thread = None  # a Ray worker's BLAS limit, kept for the worker's life
 
 
 class RayEngine(Engine):
@@ -140,7 +145,10 @@ class RayEngine(Engine):
         self.ray = ray
         self.owned = not ray.is_initialized()
         if self.owned:
-            options = {"num_cpus": workers} if address is None else {"address": address}
+            # Ray's workers run at nice 15 by default: on a shared machine they would starve, where the
+            # pool's run at the caller's priority
+            options = ({"num_cpus": workers, "_system_config": {"worker_niceness": 0}} if address is None
+                       else {"address": address})
             ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **options)
         self.task = ray.remote(num_cpus=1)(_in_ray_worker)
         self.pending: list = []
@@ -149,13 +157,14 @@ class RayEngine(Engine):
         """[function(*args) for args in arguments], all submitted at once as Ray tasks."""
         refs = [self.task.remote(function, *args) for args in arguments]
         self.pending += refs
-        waiting = list(refs)
-        while waiting:
-            done, waiting = self.ray.wait(waiting, num_returns=1)
-            if on_result is not None:
-                on_result(self.ray.get(done[0]))
+        waiting = refs if on_result is not None else []
+        while waiting:  # the finished ones every half second (one ray.wait per task is slow)
+            done, waiting = self.ray.wait(waiting, num_returns=len(waiting), timeout=0.5)
+            for result in self.ray.get(done):
+                on_result(result)
         results = self.ray.get(refs)
-        self.pending = [ref for ref in self.pending if ref not in set(refs)]
+        finished = set(refs)
+        self.pending = [ref for ref in self.pending if ref not in finished]
         return results
 
     def put(self, value: Any) -> Any:

@@ -138,20 +138,24 @@ def solve_random_start(body: tuple[str, float], settings: BalanceSettings, push:
     return seed, _lean(solution), solves, not any(rank(problem, solution)[:2])
 
 
-def solve_candidate(body: tuple[str, float], settings: BalanceSettings, push: float, x0: np.ndarray,
-                    old: tuple, source: Solution, kind: str) -> tuple[Solution | None, tuple, int]:
-    """One exchange candidate of step 3 for the start (push, x0) ranked ``old``, from the neighbour's
-    solution ``source`` by the guess ``kind``: (the candidate if it improves the start, else None;
-    its rank; its solves)."""
+def solve_candidates(body: tuple[str, float], settings: BalanceSettings, push: float, x0: np.ndarray, old: tuple,
+                     guesses: list[tuple[int, str]], *sources: Solution) -> list[tuple[Solution | None, tuple, int]]:
+    """The exchange candidates of step 3 for the start (push, x0) ranked ``old``, one per (i, kind)
+    of ``guesses``: from the neighbour's solution sources[i] by the guess ``kind``. Each as (the
+    candidate if it improves the start, else None; its rank; its solves)."""
     problem = BalanceProblem(_body(*body), push, settings, start=x0)
-    candidate = warm_solve(problem, GUESSES[kind](source), source, settings.screen_iterations)
-    new, solves = rank(problem, candidate), 1
-    if not candidate.converged and (new[0], new[2]) < (old[0], old[2]):  # promising: refine it
-        candidate = warm_solve(problem, states_guess(candidate), candidate, settings.exchange_iterations)
-        new, solves = rank(problem, candidate), 2
-    # never adopt a diverged trajectory; a cost must improve by more than rounding
-    improves = bool(np.isfinite(new[2])) and new < old and (new[:2] < old[:2] or new[2] < old[2] * (1 - 1e-6))
-    return (_lean(candidate) if improves else None), new, solves
+    results = []
+    for index, kind in guesses:
+        source = sources[index]
+        candidate = warm_solve(problem, GUESSES[kind](source), source, settings.screen_iterations)
+        new, solves = rank(problem, candidate), 1
+        if not candidate.converged and (new[0], new[2]) < (old[0], old[2]):  # promising: refine it
+            candidate = warm_solve(problem, states_guess(candidate), candidate, settings.exchange_iterations)
+            new, solves = rank(problem, candidate), 2
+        # never adopt a diverged trajectory; a cost must improve by more than rounding
+        improves = bool(np.isfinite(new[2])) and new < old and (new[:2] < old[:2] or new[2] < old[2] * (1 - 1e-6))
+        results.append(((_lean(candidate) if improves else None), new, solves))
+    return results
 
 
 # ---------------------------------------------------------------- the steps
@@ -214,26 +218,29 @@ def nearest_starts(body: Body, entries: list[Entry], k: int = NEIGHBOURS) -> lis
 
 
 def exchange_round(library: Library, sweep: int, engine: Engine = SERIAL, progress: Callable[[str], None] | None = None) -> int:
-    """One round of step 3, in place: every candidate solved from the library as it is now, then
-    each start's best improvement applied; returns the number of starts improved."""
+    """One round of step 3, in place: every candidate solved from the library as it is now (one
+    task per start), then each start's best improvement applied; returns the number of starts improved."""
     pushes = sorted(library.entries)
     entries = [library.entries[p] for p in pushes]
     ranks = [rank(entry.problem, entry.solution) for entry in entries]
     handles = [engine.put(entry.solution) for entry in entries]
+    neighbours = nearest_starts(library.body, entries)
     # a falling neighbour's controls or states only fall again: its policy only
-    jobs = [(i, j, kind) for i, near in enumerate(nearest_starts(library.body, entries)) for j in near
-            for kind in GUESSES if kind == "policy" or not ranks[j][0]]
+    guesses = [[(n, kind) for n, j in enumerate(near) for kind in GUESSES if kind == "policy" or not ranks[j][0]]
+               for near in neighbours]
     key = body_key(library.body)
-    results = engine.map(solve_candidate, [(key, library.settings, pushes[i], entries[i].problem.x0, ranks[i], handles[j], kind)
-                                           for i, j, kind in jobs])
-    library.solves["exchange screens"] = library.solves.get("exchange screens", 0) + len(jobs)
-    library.solves["exchange refines"] = library.solves.get("exchange refines", 0) + sum(r[2] - 1 for r in results)
-    best: dict[int, tuple] = {}
-    for (i, j, kind), (candidate, new, _solves) in zip(jobs, results):
-        if candidate is not None and (i not in best or new < best[i][2]):
-            best[i] = (j, kind, new, candidate)
-    for i, (j, kind, new, candidate) in sorted(best.items()):
-        old, push, neighbour = ranks[i], pushes[i], pushes[j]
+    results = engine.map(solve_candidates, [(key, library.settings, pushes[i], entries[i].problem.x0, ranks[i], guesses[i],
+                                             *(handles[j] for j in neighbours[i])) for i in range(len(entries))])
+    tried = [result for start in results for result in start]
+    library.solves["exchange screens"] = library.solves.get("exchange screens", 0) + len(tried)
+    library.solves["exchange refines"] = library.solves.get("exchange refines", 0) + sum(r[2] - 1 for r in tried)
+    improved = 0
+    for i, start in enumerate(results):
+        better = [(new, n, kind, candidate) for (n, kind), (candidate, new, _) in zip(guesses[i], start) if candidate is not None]
+        if not better:
+            continue
+        new, n, kind, candidate = min(better, key=lambda b: b[0])  # the first of equals
+        old, push, neighbour = ranks[i], pushes[i], pushes[neighbours[i][n]]
         library.log.append({
             "sweep": sweep, "push": push, "neighbour": neighbour, "guess": kind,
             "old_cost": old[2], "new_cost": new[2], "old_falls": old[0], "new_falls": new[0],
@@ -241,9 +248,10 @@ def exchange_round(library: Library, sweep: int, engine: Engine = SERIAL, progre
         })
         library.entries[push] = Entry(push, entries[i].problem, candidate, f"exchange from {neighbour:+g} ({kind})",
                                       entries[i].on_grid)
+        improved += 1
         if progress is not None:
             progress(f"round {sweep}: {push:+g} improved from {neighbour:+g} ({kind}): {old[2]:.4f} -> {new[2]:.4f}")
-    return len(best)
+    return improved
 
 
 def exchange(library: Library, engine: Engine = SERIAL, progress: Callable[[str], None] | None = None) -> Library:
