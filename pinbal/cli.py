@@ -323,7 +323,8 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
         solves = ", ".join(f"{key} {value}" for key, value in s["solves"].items())
         click.echo(f"{s['body']} foot {s['foot']:g} {direction_label(s['direction'])}: "
                    f"{'cached' if s['cached'] else 'built'}, {s['trajectories']} trajectories, {s['sweeps']} rounds, "
-                   f"{s['improvements']} improvements; solves: {solves}; {s['seconds']:.1f} s; in {s['folder']}")
+                   f"{s['improvements']} improvements; solves: {solves}; {s['seconds']:.1f} s, peak memory of this "
+                   f"process {s['peak_memory_mb']:.0f} MB; in {s['folder']}")
 
 
 @cli.command()
