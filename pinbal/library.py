@@ -61,6 +61,7 @@ VELOCITY_NOISE = 0.05  # rad/s
 ANGLE_SCALE = 0.25  # rad
 VELOCITY_SCALE = 1.0  # rad/s
 NEIGHBOURS = 2  # k, the nearest starts each start of the exchange is re-solved from
+TIES = 4  # the policy's nearest knots compared for a tie
 
 
 @dataclass
@@ -287,8 +288,11 @@ class LibraryPolicy:
         self.chosen: list[int] = []
 
     def nearest(self, x: np.ndarray) -> int:
-        """The knot i nearest to x in the scaled metric |W (x - x_i)| (the k-d tree's exact search)."""
-        return int(self.tree.query(x * self.weights)[1])
+        """The knot i nearest to x in the scaled metric |W (x - x_i)| (the k-d tree's exact search),
+        the first of equals, as a linear scan's: at a 10 N s start, the 5 and 15 N s starts are
+        equally far."""
+        distances, found = self.tree.query(x * self.weights, k=min(TIES, len(self.xs)))
+        return int(np.min(np.atleast_1d(found)[np.atleast_1d(distances) == np.min(distances)]))
 
     def __call__(self, _i: int, x: np.ndarray) -> np.ndarray:
         """u(x) = clip(u_i + K_i (x - x_i)) of the nearest knot i (the step index plays no role)."""

@@ -55,3 +55,12 @@ def test_the_exchange_neighbours_are_the_k_nearest_starts(body):
             assert found[i] == list(np.argsort(distances)[:k])
     assert nearest_starts(body, entries[:1]) == [[]]
     assert nearest_starts(body, entries[:2], 2) == [[1], [0]]
+
+
+def test_a_tie_goes_to_the_first_knot_as_in_a_linear_scan(body):
+    rng = np.random.default_rng(3)
+    nx = 2 * body.nq
+    same = SimpleNamespace(xs=rng.normal(0.0, 0.3, (101, nx)), us=np.zeros((100, body.nq)), K=np.zeros((100, body.nq, nx)))
+    policy = LibraryPolicy(body, [same, same])  # every knot twice: 100 knots apart
+    for x in rng.normal(0.0, 0.4, (200, nx)):
+        assert policy.nearest(x) < 100
