@@ -113,6 +113,25 @@ def test_ray_builds_the_library_of_the_local_pool(ray_engine, pool, pool_exchang
     assert_same(cold_pair_exchanged(ray_engine), pool_exchanged)
 
 
+def reproduced(engine, out: Path) -> list[dict]:
+    """reproduce's tasks, one_link both directions on a small grid, on ``engine``: their rows."""
+    from tqdm import tqdm
+
+    from pinbal.reproduce import _run_on_engine
+
+    settings = replace(SMALL, largest_push=15.0)
+    with tqdm(disable=True) as bar:
+        results = _run_on_engine([("one_link", 1.0, -1), ("one_link", 1.0, 1)], out, settings, engine, bar)
+    return sorted((row for result in results for row in result["rows"]), key=lambda r: (r["controller"], r["push"]))
+
+
+@pytest.mark.slow
+def test_reproduce_on_ray_gives_the_rows_of_the_local_pool(ray_engine, tmp_path):
+    on_ray = reproduced(ray_engine, tmp_path / "ray")
+    assert len(on_ray) == 2 * 3 * 4 and {r["controller"] for r in on_ray} == {"ddp", "library", "library_loo", "lqr"}
+    assert on_ray == reproduced(PoolEngine(2), tmp_path / "local")  # the summaries' every field, to the bit
+
+
 LIBRARY = ["library", "two_link", "--quick", "--horizon", "1.0", "--starts", "4", "--direction", "both"]
 
 
