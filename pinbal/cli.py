@@ -295,8 +295,11 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
     same settings and seed is kept. Ctrl-C stops the solves at once (status 130).
 
     \b
-    Example (measured on 2 loaded cores: @@TIME@@):
-      pinbal library two_link --starts 200 --direction forward --engine ray
+    Example:
+      pinbal library two_link --quick --starts 50 --direction forward --engine ray
+
+    took 7 to 8 minutes on 2 cores shared with other work (load average 15), on either engine;
+    the time grows about linearly with --starts (README.md, Dense libraries).
     """
     _check_engine(jobs, engine, address)
     import os

@@ -19,8 +19,10 @@ Tasks are pure functions of their arguments and every worker computes with one B
 
 ``stop()`` ends the running tasks at once (the pool's workers killed; Ray's tasks cancelled and
 a Ray started here shut down): what they had not returned is lost, what was written stays.
-``close()`` releases the workers after a normal end. ``nested()`` is the engine a task running on
-this engine gives its own subtasks: serial inside a pool worker, Ray inside a Ray task.
+``close()`` releases the workers after a normal end; ``running(engine, cache)`` does both: the
+engine stopped on an interrupt (and the temporary files under ``cache`` deleted), closed at the
+end. ``nested()`` is the engine a task running on this engine gives its own subtasks: serial
+inside a pool worker, Ray inside a Ray task.
 """
 from __future__ import annotations
 
@@ -29,11 +31,14 @@ import signal
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from typing import Any, Callable, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
 
 from threadpoolctl import threadpool_limits
 
-from pinbal.errors import InputError
+from pinbal.errors import InputError, Terminated
+from pinbal.results import remove_partial_files
 
 ENGINES = ("local", "ray")
 
@@ -214,3 +219,17 @@ def make_engine(name: str, workers: int, address: str | None = None):
     if name == "ray":
         return RayEngine(workers, address)
     return SerialEngine() if workers == 1 else PoolEngine(workers)
+
+
+@contextmanager
+def running(engine: Engine, cache: Path) -> Iterator[Engine]:
+    """``engine`` within: on an interrupt (Ctrl-C, SIGTERM) its tasks stopped at once and the
+    temporary files of ``atomic_write`` under ``cache`` deleted; closed at the end."""
+    try:
+        yield engine
+    except (KeyboardInterrupt, Terminated):
+        engine.stop()
+        remove_partial_files(cache)
+        raise
+    finally:
+        engine.close()

@@ -17,8 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from pinbal.body import load_body
-from pinbal.engine import Engine
-from pinbal.errors import Terminated
+from pinbal.engine import Engine, running
 from pinbal.library import build_library, grid_pushes
 from pinbal.reproduce import load_library, save_library
 from pinbal.results import remove_partial_files, task_dir
@@ -32,7 +31,7 @@ def write_libraries(body_name: str, foot: float, directions: tuple[int, ...], se
     remove_partial_files(out / "cache")  # left by a run killed without clean-up (SIGKILL)
     body = load_body(body_name, foot)
     summaries = []
-    try:
+    with running(engine, out / "cache"):
         for direction in directions:
             started = time.perf_counter()
             folder = task_dir(out, body_name, foot, direction, settings.support, settings.friction)
@@ -49,10 +48,4 @@ def write_libraries(body_name: str, foot: float, directions: tuple[int, ...], se
                 "seconds": time.perf_counter() - started,
                 "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             })
-    except (KeyboardInterrupt, Terminated):
-        engine.stop()
-        remove_partial_files(out / "cache")
-        raise
-    finally:
-        engine.close()
     return summaries

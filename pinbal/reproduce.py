@@ -37,8 +37,7 @@ from tqdm import tqdm
 
 from pinbal.body import BUILT_IN_BODIES, Body, load_body
 from pinbal.claims import write_claims
-from pinbal.engine import SERIAL, Engine, make_engine
-from pinbal.errors import Terminated
+from pinbal.engine import SERIAL, Engine, make_engine, running
 from pinbal.library import Entry, Library, LibraryPolicy, build_library, grid_pushes
 from pinbal.problem import BalanceProblem
 from pinbal.results import (
@@ -246,14 +245,8 @@ def _run_on_engine(tasks: list[tuple], out: Path, settings: BalanceSettings, eng
                             f"{direction_label(result['direction'])} {result['seconds']:.0f}s")
         bar.update()
 
-    try:
+    with running(engine, out / "cache"):
         return engine.map(_run_task_star, [(task, out, settings, engine.nested()) for task in tasks], done)
-    except (KeyboardInterrupt, Terminated):
-        engine.stop()
-        remove_partial_files(out / "cache")
-        raise
-    finally:
-        engine.close()
 
 
 def figure_step(out: Path, results: list[dict]) -> list[Path]:
