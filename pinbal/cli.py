@@ -298,7 +298,8 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
     Example:
       pinbal library two_link --quick --starts 50 --direction forward --engine ray
 
-    took 7 to 8 minutes on 2 cores shared with other work (load average 15), on either engine;
+    took 6.5 (ray) to 7.7 (local) minutes with 2 workers on 2 cores shared with other work (load
+    average 15 to 18);
     the time grows about linearly with --starts (README.md, Dense libraries).
     """
     _check_engine(jobs, engine, address)
