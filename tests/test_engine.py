@@ -186,3 +186,20 @@ def test_an_interrupted_ray_library_resumes_to_the_same_library(tmp_path):
     assert len(lines) == 2 and sum(": cached," in line for line in lines) == 1  # the written one is reused
     assert library_files(out) == library_files(reference)
     assert json.loads(next((out / "cache").rglob("exchange_log.json")).read_text())["solves"]["random starts"] > 0
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["library", "two_link", "--address", "127.0.0.1:6379"], "--address needs --engine ray"),
+    (["reproduce", "--address", "127.0.0.1:6379"], "--address needs --engine ray"),
+    (["library", "two_link", "--jobs", "0"], "--jobs must be at least 1"),
+    (["library", "nobody"], "unknown body 'nobody'"),
+    (["library", "two_link", "--engine", "spark"], "'spark' is not one of 'local', 'ray'"),
+    (["library", "two_link", "--starts", "-1"], "-1 is not in the range x>=0"),
+])
+def test_bad_library_and_engine_options_are_one_line_and_status_2(tmp_path, arguments, message):
+    done = subprocess.run([sys.executable, "-m", "pinbal.cli", *arguments, "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.startswith("pinbal: error:") and len(done.stderr.strip().splitlines()) == 1
+    assert message in done.stderr
+    assert not (tmp_path / "cache").exists()
