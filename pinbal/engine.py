@@ -115,15 +115,31 @@ class PoolEngine(Engine):
     def stop(self) -> None:
         """Cancel the queued tasks and kill the running ones (left alone, the pool would wait for them)."""
         workers = list(self.pool._processes.values())  # no public handle on them before Python 3.14
+        manager = self.pool._executor_manager_thread
         self.pool.shutdown(wait=False, cancel_futures=True)
         for worker in workers:
             worker.terminate()
         for worker in workers:
             worker.join()
+        if manager is not None:  # else its exit races the interpreter's (EBADF on its wake-up pipe)
+            manager.join(timeout=5)
 
     def close(self) -> None:
         """Shut the pool down."""
         self.pool.shutdown()
+
+
+@contextmanager
+def _in_folder(folder: Path) -> Iterator[None]:
+    """Ray puts the driver's working folder first on its workers' sys.path: started from a folder
+    holding another pinbal (a checkout), they would import that one. From the folder holding the
+    driver's own pinbal, they import the driver's."""
+    previous = os.getcwd()
+    os.chdir(folder)
+    try:
+        yield
+    finally:
+        os.chdir(previous)
 
 
 def _in_ray_worker(function: Callable, *args):
@@ -154,7 +170,8 @@ class RayEngine(Engine):
             # pool's run at the caller's priority
             options = ({"num_cpus": workers, "_system_config": {"worker_niceness": 0}} if address is None
                        else {"address": address})
-            ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **options)
+            with _in_folder(Path(__file__).resolve().parent.parent):
+                ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **options)
         self.task = ray.remote(num_cpus=1)(_in_ray_worker)
         self.pending: list = []
 

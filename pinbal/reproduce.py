@@ -279,7 +279,8 @@ def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_
     results = []
     with tqdm(total=len(tasks), desc="reproduce", unit="task", disable=not progress_bar) as bar:
         workers = jobs if engine == "ray" else min(jobs, len(tasks))
-        results = _run_on_engine(tasks, out, settings, make_engine(engine, workers, address), bar)
+        # absolute: a Ray worker's working folder is not the caller's
+        results = _run_on_engine(tasks, out.resolve(), settings, make_engine(engine, workers, address), bar)
     results.sort(key=lambda r: (r["body"], -r["foot"], r["direction"]))
     tables = write_tables(out, results)
     claims = write_claims(out, results)
