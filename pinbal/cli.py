@@ -75,6 +75,8 @@ def _engine_options(command):
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False, support="box", friction=DEFAULT.friction):
+    from threadpoolctl import threadpool_limits
+
     from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
     from pinbal.live_line import LiveLine
     from pinbal.results import write_json
@@ -86,7 +88,7 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
                                    friction=friction)
         body = load_body(body_name, foot_scale)
-        with LiveLine() as live:
+        with LiveLine() as live, threadpool_limits(1):  # BLAS threads only slow the tiny matrices down
             progress = None if quiet else live.line
             run = run_push(body, push, controller, settings, progress, None if quiet else live.status)
     except (PinbalError, SolverError) as error:

@@ -278,6 +278,7 @@ def build_library(
     add_random_starts(library, seed, engine, progress)
     return exchange(library, engine, progress)
 
+
 class LibraryPolicy:
     """Nearest-knot local linear policy over the library trajectories (see module docstring)."""
 
