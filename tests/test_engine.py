@@ -93,10 +93,15 @@ def test_the_pool_exchanges_as_a_serial_run(pool_exchanged):
 @pytest.fixture(scope="module")
 def ray_engine():
     ray = pytest.importorskip("ray")
-    from pinbal.engine import RayEngine
+    from pinbal import engine as engine_module
+    from pinbal.engine import RayEngine, _in_folder
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
-             _system_config={"worker_niceness": 0})
+    # started as the engine starts its own: from the folder holding the pinbal under test (Ray puts
+    # the driver's working folder first on its workers' sys.path, and CI runs from the checkout,
+    # whose source folders are not the installed package)
+    with _in_folder(Path(engine_module.__file__).resolve().parent.parent):
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
+                 _system_config={"worker_niceness": 0})
     try:
         engine = RayEngine()
         assert not engine.owned  # the test's Ray, left running by the engine
