@@ -7,15 +7,23 @@ tasks finish in (``on_result`` is called with each result as it arrives, for pro
 tasks share: a reference into Ray's object store (Ray resolves it in the worker), the value itself
 elsewhere. ``function`` must be a module-level function (workers import it by name).
 
+``with engine.events(on_event) as report:`` is the channel from the tasks back to the caller, for
+progress: ``report`` is passed to tasks as an argument (and on to their subtasks), and every
+``report(event)`` there calls ``on_event(event)`` in the caller's thread -- at once in the
+caller's process (the serial engine, or the caller reporting itself), else while ``map`` waits,
+and always before ``map`` hands over the result of the task that sent it. Events are small
+picklable values; they never change a result.
+
 Tasks are pure functions of their arguments and every worker computes with one BLAS thread
 (``threadpoolctl``), so a result does not depend on the engine nor on the number of workers.
 
-- ``SerialEngine``: in this process, one task after the other;
+- ``SerialEngine``: in this process, one task after the other (``report`` is ``on_event`` itself);
 - ``PoolEngine(workers)``: a ``ProcessPoolExecutor``; its workers ignore Ctrl-C (the parent stops
-  them), die on SIGTERM, and exit within a second when the parent is killed outright;
+  them), die on SIGTERM, and exit within a second when the parent is killed outright. Events go
+  through a pipe the workers inherit (a ``multiprocessing.SimpleQueue``: no extra process);
 - ``RayEngine(workers, address)``: Ray tasks of one CPU each, on a local Ray started here
   (``workers`` CPUs) or on the cluster at ``address``. Ray is imported only by this engine
-  (``pip install "pinbal[ray]"``).
+  (``pip install "pinbal[ray]"``). Events go to a Ray actor the caller empties as it waits.
 
 ``stop()`` ends the running tasks at once (the pool's workers killed; Ray's tasks cancelled and
 a Ray started here shut down): what they had not returned is lost, what was written stays.
@@ -26,11 +34,12 @@ inside a pool worker, Ray inside a Ray task.
 """
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
@@ -41,6 +50,7 @@ from pinbal.errors import InputError, Terminated
 from pinbal.results import remove_partial_files
 
 ENGINES = ("local", "ray")
+POLL = 0.1  # s, how often a waiting map delivers the events of the pool's tasks
 
 
 class Engine:
@@ -53,6 +63,12 @@ class Engine:
     def put(self, value: Any) -> Any:
         """A handle on ``value`` to pass to several tasks: the value itself."""
         return value
+
+    @contextmanager
+    def events(self, on_event: Callable[[Any], None]) -> Iterator[Callable[[Any], None]]:
+        """Within: ``report``, for the tasks of this engine, delivering to ``on_event`` (module
+        docstring); here the tasks run in the caller's thread, so ``report`` is ``on_event``."""
+        yield on_event
 
     def nested(self) -> Engine:
         """The engine of a task's own subtasks: serial, in the task's process."""
@@ -82,10 +98,13 @@ class SerialEngine(Engine):
 SERIAL = SerialEngine()
 
 
-def _start_worker() -> None:
+def _start_worker(events: multiprocessing.SimpleQueue) -> None:
     """In a pool worker: leave interrupts to the parent (ignore Ctrl-C, which the terminal sends to
     the whole process group; die at once on the parent's SIGTERM, not through the handler inherited
-    by fork), exit when the parent dies without stopping us (SIGKILL), compute with one BLAS thread."""
+    by fork), exit when the parent dies without stopping us (SIGKILL), compute with one BLAS thread,
+    send the tasks' events to ``events``."""
+    global _worker_events
+    _worker_events = events
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
@@ -98,19 +117,73 @@ def _exit_with_parent(parent: int) -> None:
     os._exit(1)
 
 
+_worker_events = None  # in a pool worker: the queue of its pool's events (_start_worker)
+
+
+class _Report:
+    """``report``: in the caller's process ``on_event`` itself; pickled into a task, the engine's
+    channel (``send``), which carries the event to the caller."""
+
+    def __init__(self, on_event: Callable[[Any], None]):
+        self.on_event: Callable[[Any], None] | None = on_event
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "on_event": None}  # the caller's function stays with the caller
+
+    def __call__(self, event: Any) -> None:
+        if self.on_event is not None:
+            self.on_event(event)
+        else:
+            self.send(event)
+
+    def send(self, event: Any) -> None:
+        raise NotImplementedError
+
+
+class _PoolReport(_Report):
+    """In a pool worker: the event onto the queue the worker inherited. A small event is one write
+    to a pipe, below PIPE_BUF: it is atomic, even when the worker is killed."""
+
+    def send(self, event: Any) -> None:
+        _worker_events.put(event)
+
+
 class PoolEngine(Engine):
     """The tasks in a pool of ``workers`` processes."""
 
     def __init__(self, workers: int):
-        self.pool = ProcessPoolExecutor(workers, initializer=_start_worker)
+        self.queue = multiprocessing.SimpleQueue()
+        self.on_event: Callable[[Any], None] | None = None
+        self.pool = ProcessPoolExecutor(workers, initializer=_start_worker, initargs=(self.queue,))
+
+    @contextmanager
+    def events(self, on_event: Callable[[Any], None]) -> Iterator[Callable[[Any], None]]:
+        """Within: ``report`` for the pool's tasks; their events reach ``on_event`` while ``map`` waits."""
+        self.on_event = on_event
+        try:
+            yield _PoolReport(on_event)
+        finally:
+            self.on_event = None
 
     def map(self, function: Callable, arguments: Sequence[tuple], on_result: Callable | None = None) -> list:
-        """[function(*args) for args in arguments], the tasks queued on the pool at once."""
+        """[function(*args) for args in arguments], the tasks queued on the pool at once; every POLL
+        seconds the events sent so far delivered, a finished task's before its result."""
         futures = [self.pool.submit(function, *args) for args in arguments]
-        for future in as_completed(futures):
-            if on_result is not None:
-                on_result(future.result())
+        waiting = set(futures)
+        while waiting:
+            done, waiting = wait(waiting, timeout=POLL, return_when=FIRST_COMPLETED)
+            self._deliver()
+            for future in done:
+                if on_result is not None:
+                    on_result(future.result())
         return [future.result() for future in futures]
+
+    def _deliver(self) -> None:
+        """The queued events to ``on_event`` (dropped outside ``events``: a full pipe would block the workers)."""
+        while not self.queue.empty():
+            event = self.queue.get()
+            if self.on_event is not None:
+                self.on_event(event)
 
     def stop(self) -> None:
         """Cancel the queued tasks and kill the running ones (left alone, the pool would wait for them)."""
@@ -123,10 +196,12 @@ class PoolEngine(Engine):
             worker.join()
         if manager is not None:  # else its exit races the interpreter's (EBADF on its wake-up pipe)
             manager.join(timeout=5)
+        self.queue.close()
 
     def close(self) -> None:
         """Shut the pool down."""
         self.pool.shutdown()
+        self.queue.close()
 
 
 @contextmanager
@@ -153,6 +228,35 @@ def _in_ray_worker(function: Callable, *args):
 _one_blas_thread = None  # a Ray worker's BLAS limit, kept for the worker's life
 
 
+class _EventBox:
+    """A Ray actor: the events of the tasks, until the caller takes them."""
+
+    def __init__(self):
+        self.events: list = []
+
+    def put(self, event: Any) -> None:
+        self.events.append(event)
+
+    def take(self) -> list:
+        """The events put since the last take, in the order they came."""
+        events, self.events = self.events, []
+        return events
+
+
+class _RayReport(_Report):
+    """In a Ray task: the event into the caller's ``_EventBox``, waited for, so it is there before
+    the task's result is."""
+
+    def __init__(self, on_event: Callable[[Any], None], box):
+        super().__init__(on_event)
+        self.box = box
+
+    def send(self, event: Any) -> None:
+        import ray  # in a Ray worker, where it is imported already
+
+        ray.get(self.box.put.remote(event))
+
+
 class RayEngine(Engine):
     """The tasks as Ray tasks of one CPU each, on a Ray started here or on the cluster at ``address``.
 
@@ -174,16 +278,34 @@ class RayEngine(Engine):
                 ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **options)
         self.task = ray.remote(num_cpus=1)(_in_ray_worker)
         self.pending: list = []
+        self.box = None  # the _EventBox within events()
+        self.on_event: Callable[[Any], None] | None = None
+
+    @contextmanager
+    def events(self, on_event: Callable[[Any], None]) -> Iterator[Callable[[Any], None]]:
+        """Within: ``report`` for the Ray tasks (and their subtasks); their events reach ``on_event``
+        while ``map`` waits. The actor takes no CPU from the tasks and is killed at the end."""
+        self.box, self.on_event = self.ray.remote(num_cpus=0)(_EventBox).remote(), on_event
+        try:
+            yield _RayReport(on_event, self.box)
+        finally:
+            if self.ray.is_initialized():  # stop() may have shut it down
+                self.ray.kill(self.box)
+            self.box = self.on_event = None
 
     def map(self, function: Callable, arguments: Sequence[tuple], on_result: Callable | None = None) -> list:
-        """[function(*args) for args in arguments], all submitted at once as Ray tasks."""
+        """[function(*args) for args in arguments], all submitted at once as Ray tasks; within
+        ``events``, the events sent so far delivered as they wait, a finished task's before its result."""
         refs = [self.task.remote(function, *args) for args in arguments]
         self.pending += refs
-        waiting = refs if on_result is not None else []
+        waiting = refs if on_result is not None or self.box is not None else []
         while waiting:  # the finished ones every half second (one ray.wait per task is slow)
             done, waiting = self.ray.wait(waiting, num_returns=len(waiting), timeout=0.5)
+            for event in self.ray.get(self.box.take.remote()) if self.box is not None else []:
+                self.on_event(event)
             for result in self.ray.get(done):
-                on_result(result)
+                if on_result is not None:
+                    on_result(result)
         results = self.ray.get(refs)
         finished = set(refs)
         self.pending = [ref for ref in self.pending if ref not in finished]

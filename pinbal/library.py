@@ -31,6 +31,9 @@ The counts and the grid are the library's ``pinbal.settings.BalanceSettings``.
 
 The tasks run on an engine (``pinbal.engine``: this process, a process pool or Ray); as each task
 is a pure function of its arguments, the library is the same on every engine and worker count.
+A build reports its progress as ``Step`` events to ``report`` (an engine's ``events`` channel):
+one per grid push as the ladder accepts its plan, in the ladder's own task, and one as the random
+starts and each exchange round begin.
 ``Library.solves`` counts the solves of each step (the cost model of bench/README.md).
 
 Policy: u(x) = u_i + K_i (x - x_i) of the library knot i nearest to x over all knots of
@@ -47,6 +50,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -57,6 +61,7 @@ from pinbal.engine import SERIAL, Engine
 from pinbal.optimize import best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solve
 from pinbal.perturbation import pushed_state
 from pinbal.problem import BalanceProblem
+from pinbal.results import direction_label
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.boxddp import Guess, Solution
 
@@ -90,6 +95,33 @@ class Library:
     sweeps: int = 0
     settings: BalanceSettings = DEFAULT  # those of its problems
     solves: dict[str, int] = field(default_factory=dict)  # DDP solves by step: ladder, random starts, exchange ...
+
+
+@dataclass(frozen=True)
+class Step:
+    """A library build's progress (``report``): ``pushes``, the grid pushes whose plan is done with
+    this step (one as the ladder accepts it; all at once when read from a cache; none when a
+    ``phase`` begins), of the library of ``body`` (its source), ``foot`` and ``direction``."""
+
+    body: str
+    foot: float
+    direction: int
+    phase: str  # ladder, cached, random starts, exchange round N, closed loops (pinbal.reproduce)
+    pushes: tuple[float, ...] = ()
+
+    def label(self) -> str:
+        """'two_link foot 1 fwd: +5 N s (ladder)', '...: 8 pushes (cached)' or '...: exchange round 1'
+        (a URDF's body by its file's stem)."""
+        what = self.phase
+        if len(self.pushes) == 1:
+            what = f"{self.pushes[0]:+g} N s ({self.phase})"
+        elif self.pushes:
+            what = f"{len(self.pushes)} pushes ({self.phase})"
+        return f"{Path(self.body).stem} foot {self.foot:g} {direction_label(self.direction)}: {what}"
+
+
+def unreported(step: Step) -> None:
+    """The default ``report``: nothing."""
 
 
 def grid_pushes(direction: int, settings: BalanceSettings = DEFAULT) -> list[float]:
@@ -129,10 +161,16 @@ def _lean(solution: Solution) -> Solution:
 
 
 # ---------------------------------------------------------------- tasks (pinbal.engine runs them)
-def solve_ladder(body: tuple[str, float], pushes: list[float], settings: BalanceSettings) -> list[tuple]:
-    """Step 1 as one task: the ladder's accepted rungs as (push, solution, seed, solves)."""
-    rungs = ladder_solutions(_body(*body), pushes, settings)
-    return [(push, _lean(solution), seed, solves) for push, _problem, solution, seed, solves in rungs]
+def solve_ladder(body: tuple[str, float], pushes: list[float], settings: BalanceSettings,
+                 report: Callable[[Step], None] = unreported) -> list[tuple]:
+    """Step 1 as one task: the ladder's accepted rungs as (push, solution, seed, solves); each
+    grid push reported as its rung is accepted."""
+    rungs = []
+    for push, _problem, solution, seed, solves in ladder_solutions(_body(*body), pushes, settings):
+        rungs.append((push, _lean(solution), seed, solves))
+        if push in pushes:  # not a halving rung in between
+            report(Step(*body, int(np.sign(push)), "ladder", (push,)))
+    return rungs
 
 
 def solve_random_start(body: tuple[str, float], settings: BalanceSettings, push: float, x0: np.ndarray,
@@ -164,10 +202,11 @@ def solve_candidates(body: tuple[str, float], settings: BalanceSettings, push: f
 
 
 # ---------------------------------------------------------------- the steps
-def ladder_library(body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, engine: Engine = SERIAL) -> Library:
+def ladder_library(body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, engine: Engine = SERIAL,
+                   report: Callable[[Step], None] = unreported) -> Library:
     """Step 1: the continuation ladder over ``pushes`` (one sign, increasing size), one task."""
     grid = {round(p, 6) for p in pushes}
-    [rungs] = engine.map(solve_ladder, [(body_key(body), pushes, settings)])
+    [rungs] = engine.map(solve_ladder, [(body_key(body), pushes, settings, report)])
     entries = {push: Entry(push, BalanceProblem(body, push, settings), solution, seed, round(push, 6) in grid)
                for push, solution, seed, _solves in rungs}
     return Library(body, int(np.sign(pushes[0])), entries, settings=settings,
@@ -259,9 +298,11 @@ def exchange_round(library: Library, sweep: int, engine: Engine = SERIAL, progre
     return improved
 
 
-def exchange(library: Library, engine: Engine = SERIAL, progress: Callable[[str], None] | None = None) -> Library:
+def exchange(library: Library, engine: Engine = SERIAL, progress: Callable[[str], None] | None = None,
+             report: Callable[[Step], None] = unreported) -> Library:
     """Step 3: exchange rounds until one improves nothing (at most ``max_sweeps``), in place; returns the library."""
     for sweep in range(1, library.settings.max_sweeps + 1):
+        report(Step(*body_key(library.body), library.direction, f"exchange round {sweep}"))
         improved = exchange_round(library, sweep, engine, progress)
         library.sweeps = sweep
         if improved == 0:
@@ -272,11 +313,14 @@ def exchange(library: Library, engine: Engine = SERIAL, progress: Callable[[str]
 def build_library(
     body: Body, pushes: list[float], settings: BalanceSettings = DEFAULT, seed: int = 0,
     progress: Callable[[str], None] | None = None, engine: Engine = SERIAL,
+    report: Callable[[Step], None] = unreported,
 ) -> Library:
-    """Steps 1-3 of the module docstring, their tasks on ``engine`` (pinbal.engine)."""
-    library = ladder_library(body, pushes, settings, engine)
+    """Steps 1-3 of the module docstring, their tasks on ``engine`` (pinbal.engine), their
+    progress to ``report`` (``Step``)."""
+    library = ladder_library(body, pushes, settings, engine, report)
+    report(Step(*body_key(body), library.direction, "random starts"))
     add_random_starts(library, seed, engine, progress)
-    return exchange(library, engine, progress)
+    return exchange(library, engine, progress, report)
 
 
 class LibraryPolicy:

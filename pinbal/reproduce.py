@@ -31,6 +31,7 @@ import os
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from tqdm import tqdm
@@ -38,7 +39,7 @@ from tqdm import tqdm
 from pinbal.body import BUILT_IN_BODIES, Body, load_body
 from pinbal.claims import write_claims
 from pinbal.engine import SERIAL, Engine, make_engine, running
-from pinbal.library import Entry, Library, LibraryPolicy, build_library, grid_pushes
+from pinbal.library import Entry, Library, LibraryPolicy, Step, body_key, build_library, grid_pushes, unreported
 from pinbal.problem import BalanceProblem
 from pinbal.results import (
     SUMMARY_FIELDS,
@@ -124,9 +125,10 @@ def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT, 
 
 # ---------------------------------------------------------------- one task
 def run_task(body_name: str, foot: float, direction: int, out: Path, settings: BalanceSettings = DEFAULT,
-             engine: Engine = SERIAL) -> dict:
+             engine: Engine = SERIAL, report: Callable[[Step], None] = unreported) -> dict:
     """Library, exchange and the controllers for every grid push of one direction; the library's
-    solves on ``engine``."""
+    solves on ``engine``, its progress to ``report`` (``pinbal.library.Step``: the grid pushes as
+    the ladder solves them or all at once from the cache, then the phases, closed loops last)."""
     started = time.perf_counter()
     folder = task_dir(out, body_name, foot, direction, settings.support, settings.friction)
     folder.mkdir(parents=True, exist_ok=True)
@@ -137,6 +139,8 @@ def run_task(body_name: str, foot: float, direction: int, out: Path, settings: B
     if library is not None and not all(any(abs(p - q) < 1e-9 for q in library.entries) for p in pushes):
         library = None
     stale = library is None  # summaries of the library's controllers without their library: recompute
+    if not stale:
+        report(Step(*body_key(body), direction, "cached", tuple(pushes)))
     for push in pushes:
         for controller in CONTROLLERS:
             path = folder / f"{push_name(push)}_{controller}.json"
@@ -146,8 +150,10 @@ def run_task(body_name: str, foot: float, direction: int, out: Path, settings: B
                 cached.append(path.name)
                 continue
             if controller != "lqr" and library is None:
-                library = build_library(body, pushes, settings, engine=engine)
+                library = build_library(body, pushes, settings, engine=engine, report=report)
                 save_library(folder, library)
+            if not computed:
+                report(Step(*body_key(body), direction, "closed loops"))
             summary, sim = closed_loop(BalanceProblem(body, push, settings), controller, library)
             _write_summary(path, summary, sim)
             rows.append(summary)
@@ -188,8 +194,8 @@ def _library_controller(problem: BalanceProblem, controller: str, library: Libra
     return LibraryPolicy(body, [e.solution for p, e in library.entries.items() if abs(p - push) > 1e-9]), details
 
 
-def _run_task_star(task, out, settings, engine):
-    return run_task(*task, out, settings, engine)
+def _run_task_star(task, out, settings, engine, report=unreported):
+    return run_task(*task, out, settings, engine, report)
 
 
 # ---------------------------------------------------------------- outputs
@@ -237,16 +243,28 @@ def tasks_for(quick: bool, bodies: tuple[str, ...] = ()) -> list[tuple[str, floa
     return [(b, f, d) for b in order for f in feet for d in (-1, 1)]
 
 
+def push_bar(total: int, desc: str, enabled: bool = True, file=None) -> tqdm:
+    """The progress bar of library builds: ``total`` grid pushes (``advance`` moves it)."""
+    return tqdm(total=total, desc=desc, unit="push", disable=not enabled, file=file)
+
+
+def advance(bar: tqdm, step: Step) -> None:
+    """``bar`` forward by the pushes ``step`` completes, its postfix what the step did or begins."""
+    bar.set_postfix_str(step.label(), refresh=False)
+    bar.update(len(step.pushes))
+    bar.refresh()  # the new postfix even when update did not draw (none to count, or too soon)
+
+
 def _run_on_engine(tasks: list[tuple], out: Path, settings: BalanceSettings, engine: Engine, bar) -> list[dict]:
-    """The tasks' results; on an interrupt the engine's tasks are stopped at once."""
+    """The tasks' results, their grid pushes and phases shown on ``bar`` (``advance``) as they
+    come; on an interrupt the engine's tasks are stopped at once."""
 
     def done(result: dict) -> None:
         bar.set_postfix_str(f"{result['body']} foot {result['foot']:g} "
-                            f"{direction_label(result['direction'])} {result['seconds']:.0f}s")
-        bar.update()
+                            f"{direction_label(result['direction'])}: done in {result['seconds']:.0f} s")
 
-    with running(engine, out / "cache"):
-        return engine.map(_run_task_star, [(task, out, settings, engine.nested()) for task in tasks], done)
+    with running(engine, out / "cache"), engine.events(lambda step: advance(bar, step)) as report:
+        return engine.map(_run_task_star, [(task, out, settings, engine.nested(), report) for task in tasks], done)
 
 
 def figure_step(out: Path, results: list[dict]) -> list[Path]:
@@ -277,7 +295,8 @@ def reproduce(out: Path, quick: bool = False, jobs: int | None = None, progress_
     jobs = jobs or os.cpu_count() or 1
     started = time.perf_counter()
     results = []
-    with tqdm(total=len(tasks), desc="reproduce", unit="task", disable=not progress_bar) as bar:
+    pushes = sum(len(grid_pushes(direction, settings)) for _, _, direction in tasks)
+    with push_bar(pushes, "reproduce", progress_bar) as bar:
         workers = jobs if engine == "ray" else min(jobs, len(tasks))
         # absolute: a Ray worker's working folder is not the caller's
         results = _run_on_engine(tasks, out.resolve(), settings, make_engine(engine, workers, address), bar)
