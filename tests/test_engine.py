@@ -3,6 +3,7 @@ local process pool and on Ray (pinbal.engine); a Ray run interrupted and resumed
 library of a run never interrupted."""
 from __future__ import annotations
 
+import io
 import json
 import os
 import signal
@@ -90,26 +91,6 @@ def test_the_pool_exchanges_as_a_serial_run(pool_exchanged):
 
 
 # ---------------------------------------------------------------- Ray
-@pytest.fixture(scope="module")
-def ray_engine():
-    ray = pytest.importorskip("ray")
-    from pinbal import engine as engine_module
-    from pinbal.engine import RayEngine, _in_folder
-
-    # started as the engine starts its own: from the folder holding the pinbal under test (Ray puts
-    # the driver's working folder first on its workers' sys.path, and CI runs from the checkout,
-    # whose source folders are not the installed package)
-    with _in_folder(Path(engine_module.__file__).resolve().parent.parent):
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
-                 _system_config={"worker_niceness": 0})
-    try:
-        engine = RayEngine()
-        assert not engine.owned  # the test's Ray, left running by the engine
-        yield engine
-    finally:
-        ray.shutdown()
-
-
 @pytest.mark.slow
 def test_ray_builds_the_library_of_the_local_pool(ray_engine, pool, pool_exchanged):
     on_ray = built(ray_engine, TWENTY)
@@ -119,14 +100,14 @@ def test_ray_builds_the_library_of_the_local_pool(ray_engine, pool, pool_exchang
 
 
 def reproduced(engine, out: Path) -> list[dict]:
-    """reproduce's tasks, one_link both directions on a small grid, on ``engine``: their rows."""
-    from tqdm import tqdm
-
-    from pinbal.reproduce import _run_on_engine
+    """reproduce's tasks, one_link both directions on a small grid, on ``engine``: their rows
+    (and their progress bar counted each grid push, from inside the tasks)."""
+    from pinbal.reproduce import _run_on_engine, push_bar
 
     settings = replace(SMALL, largest_push=15.0)
-    with tqdm(disable=True) as bar:
+    with push_bar(6, "reproduce", file=io.StringIO()) as bar:
         results = _run_on_engine([("one_link", 1.0, -1), ("one_link", 1.0, 1)], out, settings, engine, bar)
+        assert bar.n == bar.total == 2 * len(grid_pushes(1, settings))
     return sorted((row for result in results for row in result["rows"]), key=lambda r: (r["controller"], r["push"]))
 
 
