@@ -260,7 +260,10 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
     --body one_link well under one; --support contact takes far longer (its rollouts are not compiled).
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
-    SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only."""
+    SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only.
+
+    Progress (stderr): a bar of the grid pushes of all tasks, one as the ladder finds its plan (cached
+    ones at once), the task's later phases (random starts, exchange rounds, closed loops) named in it."""
     _check_engine(jobs, engine, address)
     from pinbal.body import load_body
 
@@ -321,7 +324,8 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
 
     Writes OUT/cache/BODY_foot<f>/<direction>/library.npz and exchange_log.json, atomically, as
     pinbal reproduce does (which then reuses them); resumable: a library already there with the
-    same settings and seed is kept. Ctrl-C stops the solves at once (status 130).
+    same settings and seed is kept. Ctrl-C stops the solves at once (status 130). Progress on stderr:
+    the bar of pinbal reproduce (grid pushes, the phase under way).
 
     \b
     Example:

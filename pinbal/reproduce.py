@@ -16,6 +16,12 @@ the Ray tasks cancelled, at once and the temporary files they were writing delet
 holds complete entries only. Pool workers whose parent was killed outright (SIGKILL) exit within
 a second; the next run deletes what they were writing.
 
+Progress: a bar (stderr) whose total is the grid pushes of all tasks; a task advances it by one
+as its ladder accepts a grid push's plan (``pinbal.library.Step``, through the engine's
+``events`` channel), by all its pushes at once when its library is cached. The postfix names
+the task and the push, or the later phase begun (random starts, exchange round N, closed loops:
+named, not counted), or the task's end.
+
 Controllers per push: ``ddp`` (the push's own library trajectory and its local feedback law
 u = u_i + K_i (x - x_i), as ``pinbal solve``), ``library`` (the nearest-knot policy over the
 whole library of that body, foot and direction, ``pinbal.library.LibraryPolicy``),

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from pinbal.engine import SERIAL, PoolEngine
+from pinbal.libraries import write_libraries
 from pinbal.library import Step, grid_pushes, solve_ladder
 from pinbal.reproduce import _run_task_star, reproduce
 from pinbal.settings import QUICK, BalanceSettings
@@ -77,23 +78,44 @@ def test_the_label_says_what_a_step_did():
     assert Step("two_link", 1.0, 1, "exchange round 2").label() == "two_link foot 1 fwd: exchange round 2"
 
 
-def bar_lines(text: str) -> list[str]:
-    return [line for line in re.split(r"[\r\n]", text) if line.startswith("reproduce:")]
+def bar_lines(text: str, desc: str) -> list[str]:
+    """The bar's drawings in captured stderr, each checked for the unit and its count within the total."""
+    lines = [line for line in re.split(r"[\r\n]", text) if line.startswith(f"{desc}:")]
+    assert lines and all(re.search(r"push/s|s/push", line) for line in lines)  # the unit
+    counts = [tuple(map(int, re.search(r"\| (\d+)/(\d+) \[", line).groups())) for line in lines]
+    assert all(n <= total for n, total in counts)
+    return lines
+
+
+def final_count(lines: list[str]) -> tuple[int, int]:
+    """The bar's (count, total) when it closed."""
+    return tuple(map(int, re.search(r"\| (\d+)/(\d+) \[", lines[-1]).groups()))
+
+
+def ladder_pushes(lines: list[str]) -> set[tuple[str, str]]:
+    """The (direction, push) of every ladder step the bar showed."""
+    return {re.search(r"(bwd|fwd): ([+-][\d.]+) N s \(ladder\)", line).groups() for line in lines if "(ladder)" in line}
 
 
 def test_the_bar_of_a_reproduction_ends_at_its_total_of_grid_pushes(tmp_path, capsys):
     """One body, both directions of --quick's grid, no random start: the bar counts pushes, and the
     rerun, all cached, counts them at once."""
     total = 2 * len(grid_pushes(1, QUICK))
-    for run in ("first", "rerun"):
-        reproduce(tmp_path, quick=True, bodies=("one_link",), starts=0, figures=False, jobs=2)
-        lines = bar_lines(capsys.readouterr().err)
-        counts = [tuple(map(int, re.search(r"\| (\d+)/(\d+) \[", line).groups())) for line in lines]
-        assert counts[-1] == (total, total) and all(n <= total for n, _ in counts), run
-        assert all(re.search(r"push/s|s/push", line) for line in lines)  # the unit
-        ladder = {re.search(r"(bwd|fwd): ([+-][\d.]+) N s \(ladder\)", line).groups()
-                  for line in lines if "(ladder)" in line}
-        if run == "first":
-            assert len(ladder) == total
-        else:
-            assert not ladder and any("fwd: 5 pushes (cached)" in line for line in lines)
+    reproduce(tmp_path, quick=True, bodies=("one_link",), starts=0, figures=False, jobs=2)
+    lines = bar_lines(capsys.readouterr().err, "reproduce")
+    assert final_count(lines) == (total, total) and len(ladder_pushes(lines)) == total
+    reproduce(tmp_path, quick=True, bodies=("one_link",), starts=0, figures=False, jobs=2)
+    lines = bar_lines(capsys.readouterr().err, "reproduce")
+    assert final_count(lines) == (total, total) and not ladder_pushes(lines)
+    assert any("fwd: 5 pushes (cached)" in line for line in lines)
+
+
+def test_pinbal_library_shows_the_same_bar(tmp_path, capsys):
+    total = sum(len(grid_pushes(direction, TINY)) for direction in (-1, 1))
+    write_libraries("one_link", 1.0, (-1, 1), TINY, 0, tmp_path, SERIAL)
+    lines = bar_lines(capsys.readouterr().err, "library")
+    assert final_count(lines) == (total, total) and len(ladder_pushes(lines)) == total
+    assert any("bwd: exchange round 1" in line for line in lines)
+    write_libraries("one_link", 1.0, (-1, 1), TINY, 0, tmp_path, SERIAL)
+    lines = bar_lines(capsys.readouterr().err, "library")
+    assert final_count(lines) == (total, total) and not ladder_pushes(lines)
