@@ -34,6 +34,7 @@ import pinocchio as pin
 from lxml import etree
 
 from pinbal.body import Body
+from pinbal.compiled_contact import compiled_contact, constraint_at, rows_at
 from pinbal.settings import BalanceSettings
 
 DEFAULT_FRICTION = BalanceSettings.friction  # 0.8
@@ -88,6 +89,7 @@ class Contact:
         self.u_upper = np.array(body.tau_limit, dtype=float)
         self.u_upper[0] *= ANKLE_MOTOR_FACTOR / body.foot_scale  # the contact, not the box, bounds the ankle
         self.u_lower = -self.u_upper
+        self.compiled = compiled_contact(self)  # pinbal.compiled_contact's arrays, None: Pinocchio's rows
 
     def _wrench_of_data(self):
         """w and the arm (r_x, r_z) = c - p from the data's centroidal momentum rate (filled by the
@@ -142,14 +144,17 @@ class Contact:
         return dw[:, : 2 * n] + dw[:, 2 * n :] @ da_dx
 
     def constraint(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(C, d): the contact limits C tau <= d at the state x = (q, v) (remembered for the last
-        REMEMBERED_STATES states: read only)."""
+        """(C, d): the contact limits C tau <= d at the state x = (q, v), compiled where it can be
+        (remembered for the last REMEMBERED_STATES states: read only)."""
         key = x.tobytes()
         known = self._remembered.get(key)
         if known is not None:
             return known
-        A, b = self.linear_form(x[: self.n], x[self.n :])
-        C, d = self.G @ A, self.g0 - self.G @ b
+        if self.compiled is not None:
+            C, d = constraint_at(self.compiled, x)
+        else:
+            A, b = self.linear_form(x[: self.n], x[self.n :])
+            C, d = self.G @ A, self.g0 - self.G @ b
         C.flags.writeable = d.flags.writeable = False
         if len(self._remembered) >= REMEMBERED_STATES:
             self._remembered.clear()
@@ -158,7 +163,22 @@ class Contact:
 
     def constraint_jacobian(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """d/dx (C(x) tau - d(x)) = G dw/dx (5, 2n), at fixed tau."""
+        if self.compiled is not None:
+            return rows_at(self.compiled, x[None], tau[None])[2][0]
         return self.G @ self.wrench_jacobian(x[: self.n], x[self.n :], tau)
+
+    def rows(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """C (N, 5, n), d (N, 5) at the states xs (N, 2n) and the state derivatives Cx (N, 5, 2n) of
+        C u - d at (xs, us): in one compiled call where it can be."""
+        if self.compiled is not None:
+            return rows_at(self.compiled, xs, us)
+        C, d = (np.array(r) for r in zip(*(self.constraint(x) for x in xs)))
+        return C, d, np.array([self.constraint_jacobian(x, u) for x, u in zip(xs, us)])
+
+    def reference_rows(self, x: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pinocchio's C, d at x and Cx at (x, tau), the reference of ``pinbal.compiled_contact``."""
+        A, b = self.linear_form(x[: self.n], x[self.n :])
+        return self.G @ A, self.g0 - self.G @ b, self.G @ self.wrench_jacobian(x[: self.n], x[self.n :], tau)
 
     def violation(self, xs: np.ndarray, us: np.ndarray) -> float:
         """The largest excess max(0, C(x_i) u_i - d(x_i)) over a plan's knots (N or N m)."""

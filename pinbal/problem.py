@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from pinbal.body import Body
+from pinbal.compiled_contact import rollout
 from pinbal.contact import Contact
 from pinbal.criterion import Criterion
 from pinbal.dynamics import Dynamics
@@ -54,6 +55,8 @@ class BalanceProblem:
         self.u_upper = body.tau_limit if self.contact is None else self.contact.u_upper
         if self.contact is not None:  # C(x) u <= d(x) at one state: the solver's forward pass projects onto it
             self.control_constraint = self.contact.constraint
+            if self.contact.compiled is not None:  # and its rollouts projected in compiled calls
+                self.closed_loop_rollout = self._compiled_contact_rollout
         elif self.dynamics.compiled:  # the solver's rollouts in one compiled call (pinbal.compiled_chain)
             self.closed_loop_rollout = self._compiled_rollout
         self.q_lower = body.q_lower + settings.limit_margin
@@ -66,6 +69,10 @@ class BalanceProblem:
     def _compiled_rollout(self, u_ff, K, xs_ref, offsets):
         """pinbal.solvers.boxddp's closed-loop rollout hook, with the control box."""
         return self.dynamics.rollout(self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
+
+    def _compiled_contact_rollout(self, u_ff, K, xs_ref, offsets):
+        """The closed-loop rollout hook with the controls projected onto the contact (``pinbal.compiled_contact``)."""
+        return rollout(self.contact.compiled, self.dt, self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
 
     def terminal_cost(self, x: np.ndarray) -> float:
         """The LQR value x'Px."""
@@ -88,10 +95,7 @@ class BalanceProblem:
 
     def _contact_linearised(self, xs: np.ndarray, us: np.ndarray):
         """(C, d, Cx) of the contact limits at the knots (``pinbal.solvers.boxddp.Derivatives``)."""
-        rows = [self.contact.constraint(x) for x in xs[:-1]]
-        C, d = np.array([r[0] for r in rows]), np.array([r[1] for r in rows])
-        Cx = np.array([self.contact.constraint_jacobian(x, u) for x, u in zip(xs[:-1], us)])
-        return C, d, Cx
+        return self.contact.rows(xs[:-1], us)
 
     def constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
         """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf)."""

@@ -48,9 +48,10 @@ rejecting trials that break them instead would refuse every step along an active
 is nonlinear in x, whose linearisation the trial breaks at second order).
 
 A problem may supply the rollout compiled: ``closed_loop_rollout(u_ff, K, xs_ref, offsets)`` ->
-(xs, us), from x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)) to the box and x_{i+1} = f(x_i, u_i) -
+(xs, us), from x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)) to the box (and, for a problem with
+general control constraints, projected onto them as ``_feasible`` does) and x_{i+1} = f(x_i, u_i) -
 offsets_i (all arguments arrays); the rollouts and trials then take one call instead of a step()
-call per knot. It is not used for problems with general control constraints.
+call per knot.
 
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve (or a knot's QP with general
@@ -154,11 +155,10 @@ def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
 def _closed_loop(problem: Problem, u_ff, K, xs_ref, offsets):
     """From x^_0 = x0: u^_i = clip(u_ff_i + K_i (x^_i - xs_ref_i)) (no feedback for K None), projected
     onto the general control constraints if any, x^_{i+1} = f(x^_i, u^_i) - offsets_i (None: zero).
-    The problem's compiled ``closed_loop_rollout`` where it supplies one and no general control
-    constraints (module docstring)."""
+    The problem's compiled ``closed_loop_rollout`` where it supplies one (module docstring)."""
     compiled = getattr(problem, "closed_loop_rollout", None)
     constraint = getattr(problem, "control_constraint", None)
-    if compiled is not None and constraint is None:
+    if compiled is not None:
         nu, nx = u_ff.shape[1], len(problem.x0)
         zero_gains = K is None
         return compiled(u_ff, np.zeros((len(u_ff), nu, nx)) if zero_gains else K,

@@ -21,7 +21,6 @@ box-DDP's backward pass calls them at every knot from its own compiled loop.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -269,8 +268,7 @@ def _general_qp_by_enumeration(hessian, gradient, lower, upper, rows, bound) -> 
     n = len(gradient)
     normals = np.vstack((np.eye(n), -np.eye(n), rows))
     limits = np.concatenate((upper, -lower, bound)).astype(float)
-    finite = int(np.sum(np.isfinite(limits)))
-    if sum(math.comb(finite, size) for size in range(min(n, finite) + 1)) > ENUMERATED_SETS:
+    if candidate_sets(limits, n) > ENUMERATED_SETS:
         return None
     k, multipliers = np.empty(n), np.zeros(len(limits))
     hessian, gradient, normals = (np.ascontiguousarray(a, dtype=float) for a in (hessian, gradient, normals))
@@ -280,6 +278,46 @@ def _general_qp_by_enumeration(hessian, gradient, lower, upper, rows, bound) -> 
     side = np.where(multipliers[:n] > 0.0, 1, np.where(multipliers[n:2 * n] > 0.0, -1, 0))
     y = multipliers[2 * n:]
     return GeneralQPSolution(k, z, y, side, y > 0.0)
+
+
+@njit(cache=True)
+def candidate_sets(limits, n):
+    """The number of sets of at most n of the rows with finite limits: sum_s comb(p, s), s <= min(n, p)."""
+    p = 0
+    for limit in limits:
+        if np.isfinite(limit):
+            p += 1
+    total, term = 1, 1
+    for size in range(1, min(n, p) + 1):
+        term = term * (p - size + 1) // size
+        total += term
+    return total
+
+
+@njit(cache=True)
+def project_by_enumeration(u, lower, upper, rows, bound, out):
+    """``project`` by ``kkt_of_row_sets`` alone (H = I, g = 0, the rows w - u <= upper - u,
+    -(w - u) <= -(lower - u), rows (w - u) <= bound - rows u), w into out: False, out untouched, where
+    there are more than ENUMERATED_SETS candidate sets or no set passes (then ``project`` decides)."""
+    n, m = len(u), len(bound)
+    normals, limits = np.zeros((2 * n + m, n)), np.empty(2 * n + m)
+    for a in range(n):
+        normals[a, a], normals[n + a, a] = 1.0, -1.0
+        limits[a], limits[n + a] = upper[a] - u[a], -(lower[a] - u[a])
+    for r in range(m):
+        s = 0.0
+        for a in range(n):
+            normals[2 * n + r, a] = rows[r, a]
+            s += rows[r, a] * u[a]
+        limits[2 * n + r] = bound[r] - s
+    if candidate_sets(limits, n) > ENUMERATED_SETS:
+        return False
+    k, multipliers = np.empty(n), np.zeros(2 * n + m)
+    if not kkt_of_row_sets(np.eye(n), np.zeros(n), normals, limits, k, multipliers):
+        return False
+    for a in range(n):
+        out[a] = u[a] + k[a]
+    return True
 
 
 @njit(cache=True)

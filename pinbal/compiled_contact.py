@@ -1,0 +1,249 @@
+"""The contact's per-knot work compiled (numba): the ground wrench w = (Fx, Fz, My) about the ankle
+(``pinbal.contact``) from the compiled ABA (``pinbal.compiled_chain``), its linear form in tau and its
+state derivatives at all knots in one call, and box-DDP's closed loop projected onto the contact.
+
+The wrench from ABA's own quantities: the foot is massless and held still, so the ground's wrench on
+it is the force that the ankle passes on to link 1 and its subtree (Featherstone 2008, 7.3),
+
+    f_1 = IA_1 a_1 + pA_1     (link 1's articulated inertia and bias force, a_1 its spatial
+                               acceleration with the root's -g: gravity included)
+
+in link 1's coordinates about its origin, the ankle p. In the foot's (world) frame, with
+R_1 = E_1' of X_1: (Fx, ., Fz) = R_1 f_1,lin and My = (R_1 f_1,ang)_y. The joint accelerations
+a = M^-1 (tau - n(q, v)) enter f_1 linearly, so w = A(q, v) tau + b(q, v).
+
+Derivatives by the complex step (Squire & Trapp 1998; Martins, Sturdza & Alonso 2003): w is real
+analytic in z = (q, v, tau), so dw/dz_j = Im w(z + i h e_j) / h + O(h^2), with no subtraction and
+hence exact to rounding for h = STEP = 1e-30; the compiled ABA runs unchanged in complex arithmetic:
+
+    A = dw/dtau (n runs at tau = 0, whose real part is b = w(q, v, 0)),   dw/dx at fixed tau (2n runs),
+    C = G A,   d = g0 - G b,   Cx = d/dx (C tau - d) = G dw/dx.
+
+Pinocchio's implementation in ``pinbal.contact`` stays the reference: ``compiled_contact`` returns the
+arrays only for a chain with one joint on the foot, after C, d and Cx agree with it at random states.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from numba import njit
+
+from pinbal.compiled_chain import _clip, aba, compiled_chain, workspace
+from pinbal.solvers.qp import project, project_by_enumeration
+
+STEP = 1e-30  # the complex step h
+CHECK_STATES, CHECK_TOLERANCE = 10, 1e-10  # relative to 1 + the largest entry of Pinocchio's C, d, Cx
+_CHECKED: dict[bytes, bool] = {}  # the check's verdict by the chain and the contact's rows
+
+
+def compiled_contact(contact) -> tuple | None:
+    """(chain, complex chain, G, g0) for ``contact_rows`` and ``constrained_rollout``, or None (with a
+    warning for a mismatch) where the body has no compiled chain, more than one joint on the foot, or
+    the compiled rows disagree with ``contact``'s Pinocchio ones (``contact.reference_rows``)."""
+    model = contact.body.model
+    chain = compiled_chain(model)
+    if chain is None or int(np.sum(chain[0] < 0)) != 1 or chain[0][0] != -1:
+        return None
+    arrays = (chain, (*chain[:6], chain[6].astype(complex)), np.array(contact.G), np.array(contact.g0))
+    key = b"".join(np.ascontiguousarray(a).tobytes() for a in (*chain, *arrays[2:]))
+    if key not in _CHECKED:
+        worst = largest_mismatch(contact, arrays, np.random.default_rng(0), CHECK_STATES)
+        _CHECKED[key] = worst <= CHECK_TOLERANCE
+        if not _CHECKED[key]:
+            warnings.warn(f"the compiled contact rows differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
+                          stacklevel=2)
+    return arrays if _CHECKED[key] else None
+
+
+def rows_at(arrays, xs, us) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """C (N, m, n), d (N, m) at the states xs (N, 2n) and Cx (N, m, 2n) at (xs, us)."""
+    count, n, m = len(xs), len(us[0]), len(arrays[3])
+    C, d, Cx = np.empty((count, m, n)), np.empty((count, m)), np.empty((count, m, 2 * n))
+    contact_rows(arrays, np.ascontiguousarray(xs, dtype=float), np.ascontiguousarray(us, dtype=float), C, d, Cx)
+    return C, d, Cx
+
+
+def rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper) -> tuple[np.ndarray, np.ndarray]:
+    """xs (N+1, 2n), us (N, n) of ``constrained_rollout``, the knots it leaves undecided projected by
+    ``pinbal.solvers.qp.project`` (NaN where no control meets the rows, as box-DDP's ``_feasible``)."""
+    xs, us = np.empty((len(u_ff) + 1, len(x0))), np.empty((len(u_ff), len(lower)))
+    floats = [np.ascontiguousarray(a, dtype=float) for a in (x0, u_ff, K, xs_ref, offsets, lower, upper)]
+    start, given = 0, False
+    while (knot := constrained_rollout(arrays, dt, *floats, xs, us, start, given)) >= 0:
+        C, d = constraint_at(arrays, xs[knot])
+        try:
+            us[knot] = project(us[knot], lower, upper, C, d)
+        except ArithmeticError:
+            us[knot] = np.nan
+        start, given = knot, True
+    return xs, us
+
+
+def constraint_at(arrays, x) -> tuple[np.ndarray, np.ndarray]:
+    """C (m, n), d (m,) at the state x."""
+    n, m = len(x) // 2, len(arrays[3])
+    C, d = np.empty((m, n)), np.empty(m)
+    constraint_rows(arrays, np.ascontiguousarray(x, dtype=float), C, d)
+    return C, d
+
+
+def largest_mismatch(contact, arrays, rng: np.random.Generator, states: int) -> float:
+    """max over C, d and Cx of |compiled - Pinocchio| / (1 + max |Pinocchio|) at random states: q
+    uniform in the joint bounds, v normal (scale 3 rad/s), tau normal at half the torque limits."""
+    body, worst = contact.body, 0.0
+    for _ in range(states):
+        x = np.concatenate((rng.uniform(body.q_lower, body.q_upper), rng.normal(0.0, 3.0, body.nq)))
+        tau = rng.normal(size=body.nq) * 0.5 * np.asarray(body.tau_limit)
+        compiled = rows_at(arrays, x[None], tau[None])
+        for ours, theirs in zip(compiled, contact.reference_rows(x, tau)):
+            worst = max(worst, float(np.max(np.abs(ours[0] - theirs)) / (1.0 + np.max(np.abs(theirs)))))
+    return worst
+
+
+@njit(cache=True)
+def _step_workspace(n):
+    """The complex step's work arrays: ``workspace(n)`` in complex arithmetic, ABA's complex qdd, w,
+    the perturbed (q, v, tau), then A (3, n) and b (3,) of the linear form."""
+    w, c = workspace(n), np.complex128
+    aba_work = (w[0].astype(c), w[1].astype(c), w[2].astype(c), w[3].astype(c), w[4].astype(c), w[5].astype(c),
+                w[6].astype(c), w[7].astype(c), w[8].astype(c), w[9].astype(c), w[10].astype(c), w[11].astype(c),
+                w[12].astype(c), w[13].astype(c))
+    return (aba_work, np.empty(n, dtype=c), np.empty(3, dtype=c), np.empty(n, dtype=c), np.empty(n, dtype=c),
+            np.empty(n, dtype=c), np.empty((3, n)), np.empty(3))
+
+
+@njit(cache=True)
+def _wrench(chain, step_work):
+    """w = (Fx, Fz, My) into step_work's w from f_1 = IA_1 a_1 + pA_1 after ABA at its perturbed
+    (q, v, tau) (the module docstring)."""
+    work, qdd, w, q, v, tau = step_work[:6]
+    aba(chain, q, v, tau, work, qdd)
+    X, IA, pA, acc = work[0][0], work[3][0], work[4][0], work[8][0]
+    f = work[13]  # ABA's scratch, free after it
+    for r in range(6):
+        s = pA[r]
+        for c in range(6):
+            s += IA[r, c] * acc[c]
+        f[r] = s
+    w[:] = 0.0
+    for m in range(3):  # R_1 = E', E = X[:3, :3]
+        w[0] += X[m, 0] * f[m]
+        w[1] += X[m, 2] * f[m]
+        w[2] += X[m, 1] * f[3 + m]
+
+
+@njit(cache=True)
+def _linear_rows(arrays, x, step_work, C, d):
+    """A = dw/dtau and b = w(q, v, 0) at x = (q, v) by the complex step, then C = G A, d = g0 - G b."""
+    complex_chain, G, g0 = arrays[1], arrays[2], arrays[3]
+    w, zq, zv, zt, A, b = step_work[2:]
+    n = len(zq)
+    zq[:], zv[:] = x[:n], x[n:]
+    for j in range(n):
+        zt[:] = 0.0
+        zt[j] = 1j * STEP
+        _wrench(complex_chain, step_work)
+        for r in range(3):
+            A[r, j] = w[r].imag / STEP
+            b[r] = w[r].real
+    for r in range(len(g0)):
+        s = g0[r]
+        for c in range(3):
+            s -= G[r, c] * b[c]
+        d[r] = s
+        for j in range(n):
+            s = 0.0
+            for c in range(3):
+                s += G[r, c] * A[c, j]
+            C[r, j] = s
+
+
+@njit(cache=True)
+def _state_rows(arrays, x, tau, step_work, Cx):
+    """Cx = G dw/dx (m, 2n) at (x, tau), dw/dx by the complex step."""
+    complex_chain, G = arrays[1], arrays[2]
+    w, zq, zv, zt = step_work[2:6]
+    n = len(zq)
+    for j in range(2 * n):
+        zq[:], zv[:], zt[:] = x[:n], x[n:], tau
+        if j < n:
+            zq[j] += 1j * STEP
+        else:
+            zv[j - n] += 1j * STEP
+        _wrench(complex_chain, step_work)
+        for r in range(G.shape[0]):
+            s = 0.0
+            for c in range(3):
+                s += G[r, c] * (w[c].imag / STEP)
+            Cx[r, j] = s
+
+
+@njit(cache=True)
+def constraint_rows(arrays, x, C, d):
+    """C = G A(x), d = g0 - G b(x) into C, d."""
+    _linear_rows(arrays, x, _step_workspace(len(x) // 2), C, d)
+
+
+@njit(cache=True)
+def contact_rows(arrays, xs, us, C, d, Cx):
+    """C_i = G A(x_i), d_i = g0 - G b(x_i), Cx_i = G dw/dx(x_i, u_i) at every knot, into C, d, Cx."""
+    step_work = _step_workspace(us.shape[1])
+    for i in range(len(us)):
+        _linear_rows(arrays, xs[i], step_work, C[i], d[i])
+        _state_rows(arrays, xs[i], us[i], step_work, Cx[i])
+
+
+@njit(cache=True)
+def _finite(a):
+    """No NaN or infinity in the vector a."""
+    for value in a:
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _feasible_into(arrays, x, u, lower, upper, step_work, C, d):
+    """Project u (in place) onto C(x) u <= d(x) and the box as box-DDP's ``_feasible`` does: u kept when
+    it meets the rows, NaN for a non-finite x or u; False when ``project_by_enumeration`` leaves it
+    undecided."""
+    if not (_finite(x) and _finite(u)):
+        u[:] = np.nan
+        return True
+    _linear_rows(arrays, x, step_work, C, d)
+    for r in range(len(d)):
+        s = 0.0
+        for j in range(len(u)):
+            s += C[r, j] * u[j]
+        if not s <= d[r]:
+            return project_by_enumeration(u.copy(), lower, upper, C, d, u)
+    return True
+
+
+@njit(cache=True)
+def constrained_rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, xs, us, start, given):
+    """``pinbal.compiled_chain.closed_loop_rollout`` with each clipped control projected onto the contact
+    (``_feasible_into``), from knot ``start`` (xs[start] set, and us[start] too when ``given``): -1 when
+    done, else the first knot whose projection is undecided (its clipped control in us), for the caller."""
+    n, m = len(lower), len(arrays[3])
+    work, qdd, dx, step_work = workspace(n), np.empty(n), np.empty(2 * n), _step_workspace(n)
+    C, d = np.empty((m, n)), np.empty(m)
+    if start == 0:
+        xs[0] = x0
+    for i in range(start, len(u_ff)):
+        if not (given and i == start):
+            dx[:] = xs[i] - xs_ref[i]
+            for a in range(n):
+                s = 0.0
+                for c in range(2 * n):
+                    s += K[i, a, c] * dx[c]
+                us[i, a] = _clip(u_ff[i, a] + s, lower[a], upper[a])
+            if not _feasible_into(arrays, xs[i], us[i], lower, upper, step_work, C, d):
+                return i
+        aba(arrays[0], xs[i, :n], xs[i, n:], us[i], work, qdd)
+        for j in range(n):
+            v_next = xs[i, n + j] + dt * qdd[j]
+            xs[i + 1, n + j] = v_next - offsets[i, n + j]
+            xs[i + 1, j] = xs[i, j] + dt * v_next - offsets[i, j]
+    return -1
