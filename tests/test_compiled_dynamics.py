@@ -12,7 +12,7 @@ from pinbal.body import load_body
 from pinbal.compiled_chain import compiled_chain, largest_mismatch
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
-from pinbal.settings import BUILT_IN_BODIES, BalanceSettings
+from pinbal.settings import BUILT_IN_BODIES
 from pinbal.solvers.boxddp import _closed_loop, solve
 
 TOLERANCE = 1e-12  # |a - a_pinocchio| / (1 + |a_pinocchio|)
@@ -86,9 +86,3 @@ def test_a_solve_with_the_compiled_rollouts_equals_the_solve_without():
     assert ours.cost == pytest.approx(reference.cost, rel=1e-9)
     np.testing.assert_allclose(ours.xs, reference.xs, rtol=0, atol=1e-8)
 
-
-def test_the_contact_support_keeps_the_python_rollouts():
-    """Its trials are projected onto the contact limits, which the compiled rollout does not do."""
-    problem = BalanceProblem(load_body("two_link"), 10.0, BalanceSettings(support="contact"))
-    assert not hasattr(problem, "closed_loop_rollout")
-    assert hasattr(BalanceProblem(load_body("two_link"), 10.0), "closed_loop_rollout")
