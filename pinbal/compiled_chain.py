@@ -48,14 +48,22 @@ def compiled_chain(model: pin.Model) -> tuple | None:
              np.array([p.rotation for p in placements]), np.array([p.translation for p in placements]),
              np.array(axes), np.array([inertia.matrix() for inertia in list(model.inertias)[1:]]),
              np.array(model.armature, dtype=float), -np.asarray(model.gravity.vector, dtype=float))
-    key = b"".join(np.ascontiguousarray(a).tobytes() for a in (*chain, np.asarray(model.effortLimit)))
+    agrees = checked_once((*chain, np.asarray(model.effortLimit)), "dynamics", CHECK_TOLERANCE,
+                          lambda: largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES))
+    return chain if agrees else None
+
+
+def checked_once(arrays: tuple, what: str, tolerance: float, mismatch) -> bool:
+    """Whether compiled code agrees with Pinocchio's: ``mismatch()`` <= tolerance, computed once a
+    process for the same ``arrays`` (the model's data), with a warning where it disagrees."""
+    key = what.encode() + b"".join(np.ascontiguousarray(a).tobytes() for a in arrays)
     if key not in _CHECKED:
-        worst = largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES)
-        _CHECKED[key] = worst <= CHECK_TOLERANCE
+        worst = mismatch()
+        _CHECKED[key] = worst <= tolerance
         if not _CHECKED[key]:
-            warnings.warn(f"the compiled dynamics differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
-                          stacklevel=2)
-    return chain if _CHECKED[key] else None
+            warnings.warn(f"the compiled {what} differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
+                          stacklevel=3)
+    return _CHECKED[key]
 
 
 def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
@@ -218,6 +226,28 @@ def _clip(u, lower, upper):
 
 
 @njit(cache=True)
+def feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us):
+    """us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper) into us[i]; dx: a 2n work vector."""
+    dx[:] = xs[i] - xs_ref[i]
+    for a in range(len(lower)):
+        s = 0.0
+        for b in range(len(dx)):
+            s += K[i, a, b] * dx[b]
+        us[i, a] = _clip(u_ff[i, a] + s, lower[a], upper[a])
+
+
+@njit(cache=True)
+def euler_step(i, chain, dt, xs, us, offsets, work, qdd):
+    """xs_{i+1} = the Euler step v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+ from xs_i, less offsets_i."""
+    n = len(qdd)
+    aba(chain, xs[i, :n], xs[i, n:], us[i], work, qdd)
+    for j in range(n):
+        v_next = xs[i, n + j] + dt * qdd[j]
+        xs[i + 1, n + j] = v_next - offsets[i, n + j]
+        xs[i + 1, j] = xs[i, j] + dt * v_next - offsets[i, j]
+
+
+@njit(cache=True)
 def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, xs, us):
     """From xs_0 = x0: us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper), then the Euler step
     v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+, less offsets_i, into xs_{i+1}."""
@@ -225,14 +255,5 @@ def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, x
     work, qdd, dx = workspace(n), np.empty(n), np.empty(2 * n)
     xs[0] = x0
     for i in range(len(u_ff)):
-        dx[:] = xs[i] - xs_ref[i]
-        for a in range(n):
-            s = 0.0
-            for b in range(2 * n):
-                s += K[i, a, b] * dx[b]
-            us[i, a] = _clip(u_ff[i, a] + s, lower[a], upper[a])
-        aba(chain, xs[i, :n], xs[i, n:], us[i], work, qdd)
-        for j in range(n):
-            v_next = xs[i, n + j] + dt * qdd[j]
-            xs[i + 1, n + j] = v_next - offsets[i, n + j]
-            xs[i + 1, j] = xs[i, j] + dt * v_next - offsets[i, j]
+        feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
+        euler_step(i, chain, dt, xs, us, offsets, work, qdd)

@@ -12,11 +12,13 @@ in link 1's coordinates about its origin, the ankle p. In the foot's (world) fra
 R_1 = E_1' of X_1: (Fx, ., Fz) = R_1 f_1,lin and My = (R_1 f_1,ang)_y. The joint accelerations
 a = M^-1 (tau - n(q, v)) enter f_1 linearly, so w = A(q, v) tau + b(q, v).
 
-Derivatives by the complex step (Squire & Trapp 1998; Martins, Sturdza & Alonso 2003): w is real
-analytic in z = (q, v, tau), so dw/dz_j = Im w(z + i h e_j) / h + O(h^2), with no subtraction and
-hence exact to rounding for h = STEP = 1e-30; the compiled ABA runs unchanged in complex arithmetic:
+The linear form: b = w(q, v, 0) by one ABA, and column j of A = dw/dtau by a sweep of the torque e_j
+alone on that ABA's factorisation at q (X_i, IA_i, U_i, D_i; v = 0 and no gravity: no bias terms).
+The state derivatives by the complex step (Squire & Trapp 1998; Martins, Sturdza & Alonso 2003): w
+is real analytic in x, so dw/dx_j = Im w(x + i h e_j, tau) / h + O(h^2), with no subtraction and
+hence exact to rounding for h = STEP = 1e-30; the compiled ABA runs unchanged in complex arithmetic
+(2n runs). Then
 
-    A = dw/dtau (n runs at tau = 0, whose real part is b = w(q, v, 0)),   dw/dx at fixed tau (2n runs),
     C = G A,   d = g0 - G b,   Cx = d/dx (C tau - d) = G dw/dx.
 
 Pinocchio's implementation in ``pinbal.contact`` stays the reference: ``compiled_contact`` returns the
@@ -24,17 +26,14 @@ arrays only for a chain with one joint on the foot, after C, d and Cx agree with
 """
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 from numba import njit
 
-from pinbal.compiled_chain import _clip, aba, compiled_chain, workspace
+from pinbal.compiled_chain import aba, checked_once, compiled_chain, euler_step, feedback_control, workspace
 from pinbal.solvers.qp import project, project_by_enumeration
 
 STEP = 1e-30  # the complex step h
 CHECK_STATES, CHECK_TOLERANCE = 10, 1e-10  # relative to 1 + the largest entry of Pinocchio's C, d, Cx
-_CHECKED: dict[bytes, bool] = {}  # the check's verdict by the chain and the contact's rows
 
 
 def compiled_contact(contact) -> tuple | None:
@@ -46,14 +45,9 @@ def compiled_contact(contact) -> tuple | None:
     if chain is None or int(np.sum(chain[0] < 0)) != 1 or chain[0][0] != -1:
         return None
     arrays = (chain, (*chain[:6], chain[6].astype(complex)), np.array(contact.G), np.array(contact.g0))
-    key = b"".join(np.ascontiguousarray(a).tobytes() for a in (*chain, *arrays[2:]))
-    if key not in _CHECKED:
-        worst = largest_mismatch(contact, arrays, np.random.default_rng(0), CHECK_STATES)
-        _CHECKED[key] = worst <= CHECK_TOLERANCE
-        if not _CHECKED[key]:
-            warnings.warn(f"the compiled contact rows differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
-                          stacklevel=2)
-    return arrays if _CHECKED[key] else None
+    agrees = checked_once((*chain, *arrays[2:]), "contact rows", CHECK_TOLERANCE,
+                          lambda: largest_mismatch(contact, arrays, np.random.default_rng(0), CHECK_STATES))
+    return arrays if agrees else None
 
 
 def rows_at(arrays, xs, us) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -102,51 +96,89 @@ def largest_mismatch(contact, arrays, rng: np.random.Generator, states: int) -> 
 
 
 @njit(cache=True)
-def _step_workspace(n):
-    """The complex step's work arrays: ``workspace(n)`` in complex arithmetic, ABA's complex qdd, w,
-    the perturbed (q, v, tau), then A (3, n) and b (3,) of the linear form."""
+def _workspaces(n):
+    """The rows' work arrays: for the complex step, ``workspace(n)`` in complex arithmetic, its qdd, w
+    and the perturbed (q, v, tau); for the linear form, ``workspace(n)``, its qdd, a zero tau, A (3, n),
+    b (3,), and the unit-torque sweep's pA (n, 6), a (n, 6), u (n,), pa (6,), f (6,) and w (3,)."""
     w, c = workspace(n), np.complex128
     aba_work = (w[0].astype(c), w[1].astype(c), w[2].astype(c), w[3].astype(c), w[4].astype(c), w[5].astype(c),
                 w[6].astype(c), w[7].astype(c), w[8].astype(c), w[9].astype(c), w[10].astype(c), w[11].astype(c),
                 w[12].astype(c), w[13].astype(c))
-    return (aba_work, np.empty(n, dtype=c), np.empty(3, dtype=c), np.empty(n, dtype=c), np.empty(n, dtype=c),
-            np.empty(n, dtype=c), np.empty((3, n)), np.empty(3))
+    complex_step = (aba_work, np.empty(n, dtype=c), np.empty(3, dtype=c), np.empty(n, dtype=c),
+                    np.empty(n, dtype=c), np.empty(n, dtype=c))
+    linear = (workspace(n), np.empty(n), np.zeros(n), np.empty((3, n)), np.empty(3), np.empty((n, 6)),
+              np.empty((n, 6)), np.empty(n), np.empty(6), np.empty(6), np.empty(3))
+    return complex_step, linear
 
 
 @njit(cache=True)
-def _wrench(chain, step_work):
-    """w = (Fx, Fz, My) into step_work's w from f_1 = IA_1 a_1 + pA_1 after ABA at its perturbed
-    (q, v, tau) (the module docstring)."""
-    work, qdd, w, q, v, tau = step_work[:6]
-    aba(chain, q, v, tau, work, qdd)
-    X, IA, pA, acc = work[0][0], work[3][0], work[4][0], work[8][0]
-    f = work[13]  # ABA's scratch, free after it
+def _ground_wrench(X, IA, pA, acc, f, w):
+    """w = (Fx, Fz, My) of f = IA a + pA (link 1's, in its frame), R_1 = E' of its X (module docstring)."""
     for r in range(6):
         s = pA[r]
         for c in range(6):
             s += IA[r, c] * acc[c]
         f[r] = s
     w[:] = 0.0
-    for m in range(3):  # R_1 = E', E = X[:3, :3]
+    for m in range(3):
         w[0] += X[m, 0] * f[m]
         w[1] += X[m, 2] * f[m]
         w[2] += X[m, 1] * f[3 + m]
 
 
 @njit(cache=True)
-def _linear_rows(arrays, x, step_work, C, d):
-    """A = dw/dtau and b = w(q, v, 0) at x = (q, v) by the complex step, then C = G A, d = g0 - G b."""
-    complex_chain, G, g0 = arrays[1], arrays[2], arrays[3]
-    w, zq, zv, zt, A, b = step_work[2:]
-    n = len(zq)
-    zq[:], zv[:] = x[:n], x[n:]
+def _wrench(chain, work, qdd, q, v, tau, w):
+    """w = (Fx, Fz, My) at (q, v, tau), real or complex, from ABA's f_1 = IA_1 a_1 + pA_1."""
+    aba(chain, q, v, tau, work, qdd)
+    _ground_wrench(work[0][0], work[3][0], work[4][0], work[8][0], work[13], w)  # work[13]: ABA's scratch
+
+
+@njit(cache=True)
+def _unit_torque_wrench(chain, work, j, sweep, w):
+    """w = A e_j, the wrench of the torque e_j alone (v = 0, no gravity: no bias), on the ABA
+    factorisation at q that ``work`` holds (X, IA, U, D): tips to root u_i = e_j,i - S_i'pA_i and
+    pA_p += X_i'(pA_i + U_i u_i / D_i); root to tips a_i = X_i a_p + S_i qdd_i with
+    qdd_i = (u_i - U_i'X_i a_p) / D_i; then f_1 = IA_1 a_1 + pA_1. sweep: (pA, a, u, pa, f)."""
+    parents, axes = chain[0], chain[3]
+    X, IA, U, D = work[0], work[3], work[5], work[6]
+    pA, acc, u, pa, f = sweep
+    n = len(D)
+    pA[:] = 0.0
+    for i in range(n - 1, -1, -1):
+        u[i] = (1.0 if i == j else 0.0) - (axes[i, 0] * pA[i, 3] + axes[i, 1] * pA[i, 4] + axes[i, 2] * pA[i, 5])
+        if parents[i] >= 0:
+            for r in range(6):
+                pa[r] = pA[i, r] + U[i, r] * (u[i] / D[i])
+            for r in range(6):
+                s = 0.0
+                for c in range(6):
+                    s += X[i, c, r] * pa[c]
+                pA[parents[i], r] += s
+    for i in range(n):
+        s = 0.0
+        for r in range(6):
+            t = 0.0
+            if parents[i] >= 0:
+                for c in range(6):
+                    t += X[i, r, c] * acc[parents[i], c]
+            acc[i, r] = t
+            s += U[i, r] * t
+        for m in range(3):
+            acc[i, 3 + m] += axes[i, m] * ((u[i] - s) / D[i])
+    _ground_wrench(X[0], IA[0], pA[0], acc[0], f, w)
+
+
+@njit(cache=True)
+def _linear_rows(arrays, x, linear, C, d):
+    """b = w(q, v, 0) by ABA and A = dw/dtau column by column (``_unit_torque_wrench``) at x = (q, v),
+    then C = G A, d = g0 - G b."""
+    chain, G, g0 = arrays[0], arrays[2], arrays[3]
+    work, qdd, zero, A, b = linear[:5]
+    n = len(qdd)
+    _wrench(chain, work, qdd, x[:n], x[n:], zero, b)
     for j in range(n):
-        zt[:] = 0.0
-        zt[j] = 1j * STEP
-        _wrench(complex_chain, step_work)
-        for r in range(3):
-            A[r, j] = w[r].imag / STEP
-            b[r] = w[r].real
+        _unit_torque_wrench(chain, work, j, linear[5:10], linear[10])
+        A[:, j] = linear[10]
     for r in range(len(g0)):
         s = g0[r]
         for c in range(3):
@@ -160,10 +192,10 @@ def _linear_rows(arrays, x, step_work, C, d):
 
 
 @njit(cache=True)
-def _state_rows(arrays, x, tau, step_work, Cx):
+def _state_rows(arrays, x, tau, complex_step, Cx):
     """Cx = G dw/dx (m, 2n) at (x, tau), dw/dx by the complex step."""
     complex_chain, G = arrays[1], arrays[2]
-    w, zq, zv, zt = step_work[2:6]
+    work, qdd, w, zq, zv, zt = complex_step
     n = len(zq)
     for j in range(2 * n):
         zq[:], zv[:], zt[:] = x[:n], x[n:], tau
@@ -171,7 +203,7 @@ def _state_rows(arrays, x, tau, step_work, Cx):
             zq[j] += 1j * STEP
         else:
             zv[j - n] += 1j * STEP
-        _wrench(complex_chain, step_work)
+        _wrench(complex_chain, work, qdd, zq, zv, zt, w)
         for r in range(G.shape[0]):
             s = 0.0
             for c in range(3):
@@ -182,36 +214,27 @@ def _state_rows(arrays, x, tau, step_work, Cx):
 @njit(cache=True)
 def constraint_rows(arrays, x, C, d):
     """C = G A(x), d = g0 - G b(x) into C, d."""
-    _linear_rows(arrays, x, _step_workspace(len(x) // 2), C, d)
+    _linear_rows(arrays, x, _workspaces(len(x) // 2)[1], C, d)
 
 
 @njit(cache=True)
 def contact_rows(arrays, xs, us, C, d, Cx):
     """C_i = G A(x_i), d_i = g0 - G b(x_i), Cx_i = G dw/dx(x_i, u_i) at every knot, into C, d, Cx."""
-    step_work = _step_workspace(us.shape[1])
+    complex_step, linear = _workspaces(us.shape[1])
     for i in range(len(us)):
-        _linear_rows(arrays, xs[i], step_work, C[i], d[i])
-        _state_rows(arrays, xs[i], us[i], step_work, Cx[i])
+        _linear_rows(arrays, xs[i], linear, C[i], d[i])
+        _state_rows(arrays, xs[i], us[i], complex_step, Cx[i])
 
 
 @njit(cache=True)
-def _finite(a):
-    """No NaN or infinity in the vector a."""
-    for value in a:
-        if not np.isfinite(value):
-            return False
-    return True
-
-
-@njit(cache=True)
-def _feasible_into(arrays, x, u, lower, upper, step_work, C, d):
+def _feasible_into(arrays, x, u, lower, upper, linear, C, d):
     """Project u (in place) onto C(x) u <= d(x) and the box as box-DDP's ``_feasible`` does: u kept when
     it meets the rows, NaN for a non-finite x or u; False when ``project_by_enumeration`` leaves it
     undecided."""
-    if not (_finite(x) and _finite(u)):
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
         u[:] = np.nan
         return True
-    _linear_rows(arrays, x, step_work, C, d)
+    _linear_rows(arrays, x, linear, C, d)
     for r in range(len(d)):
         s = 0.0
         for j in range(len(u)):
@@ -227,23 +250,14 @@ def constrained_rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, 
     (``_feasible_into``), from knot ``start`` (xs[start] set, and us[start] too when ``given``): -1 when
     done, else the first knot whose projection is undecided (its clipped control in us), for the caller."""
     n, m = len(lower), len(arrays[3])
-    work, qdd, dx, step_work = workspace(n), np.empty(n), np.empty(2 * n), _step_workspace(n)
+    work, qdd, dx, linear = workspace(n), np.empty(n), np.empty(2 * n), _workspaces(n)[1]
     C, d = np.empty((m, n)), np.empty(m)
     if start == 0:
         xs[0] = x0
     for i in range(start, len(u_ff)):
         if not (given and i == start):
-            dx[:] = xs[i] - xs_ref[i]
-            for a in range(n):
-                s = 0.0
-                for c in range(2 * n):
-                    s += K[i, a, c] * dx[c]
-                us[i, a] = _clip(u_ff[i, a] + s, lower[a], upper[a])
-            if not _feasible_into(arrays, xs[i], us[i], lower, upper, step_work, C, d):
+            feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
+            if not _feasible_into(arrays, xs[i], us[i], lower, upper, linear, C, d):
                 return i
-        aba(arrays[0], xs[i, :n], xs[i, n:], us[i], work, qdd)
-        for j in range(n):
-            v_next = xs[i, n + j] + dt * qdd[j]
-            xs[i + 1, n + j] = v_next - offsets[i, n + j]
-            xs[i + 1, j] = xs[i, j] + dt * v_next - offsets[i, j]
+        euler_step(i, arrays[0], dt, xs, us, offsets, work, qdd)
     return -1
