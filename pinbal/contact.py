@@ -21,6 +21,8 @@ forward from the ankle. The limits, each linear in w (the CoP multiplied by Fz >
 so G w <= g0 and, on the controls, C(x) tau <= d(x) with C = G A, d = g0 - G b. The state
 derivative of the constraint value G w(x, tau) - g0 at fixed tau is G dw/dx, with
 dw/dx = dw/dx|_a + dw/da da/dx (``computeCentroidalDynamicsDerivatives``, ``computeABADerivatives``).
+This Pinocchio implementation is the reference; C, d and the state derivatives run compiled
+(``pinbal.compiled_contact``, from the compiled ABA) for the bodies where they agree with it.
 
 With a massless foot and the ankle about 0 -1 0, My = -tau_ankle exactly: the CoP limit at rest and
 zero acceleration (Fz = m g, Fx = 0) is |tau_ankle| <= m g x (toe or heel), the paper's 70 N m.

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pinbal.body import load_body
-from pinbal.compiled_contact import rows_at
+from pinbal.compiled_contact import constrained_rollout, rows_at
 from pinbal.contact import Contact
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
@@ -100,6 +100,23 @@ def test_compiled_contact_rollout_is_the_projected_python_loop(name):
     xs_py, us_py = _closed_loop(reference, u_ff, K, xs_ref, offsets)
     np.testing.assert_allclose(us, us_py, rtol=0, atol=1e-8 * np.abs(us_py).max())
     np.testing.assert_allclose(xs, xs_py, rtol=0, atol=1e-8 * np.abs(xs_py).max())
+
+
+def test_the_compiled_loop_resumes_at_a_knot_with_its_control_given():
+    """The contract of ``rollout``'s fallback (a knot the enumeration leaves undecided, projected by
+    proxsuite): resumed at knot k with xs[:k + 1] and us[k] given, the loop continues the same."""
+    problem = BalanceProblem(load_body("two_link"), 12.5, CONTACT)
+    n, steps, k = problem.body.nq, problem.horizon, 7
+    K = np.ascontiguousarray(np.broadcast_to(-problem.lqr.gain, (steps, n, 2 * n)))
+    args = (problem.contact.compiled, problem.dt, problem.x0, np.zeros((steps, n)), K,
+            np.zeros((steps + 1, 2 * n)), np.zeros((steps, 2 * n)), problem.u_lower, problem.u_upper)
+    xs, us = np.empty((steps + 1, 2 * n)), np.empty((steps, n))
+    assert constrained_rollout(*args, xs, us, 0, False) == -1
+    resumed_xs, resumed_us = np.full_like(xs, np.nan), np.full_like(us, np.nan)
+    resumed_xs[: k + 1], resumed_us[k] = xs[: k + 1], us[k]
+    assert constrained_rollout(*args, resumed_xs, resumed_us, k, True) == -1
+    np.testing.assert_array_equal(resumed_xs, xs)
+    np.testing.assert_array_equal(resumed_us[k:], us[k:])
 
 
 @pytest.mark.parametrize(("name", "push"), [("one_link", 10.0), ("one_link", 15.0), ("two_link", 10.0),
