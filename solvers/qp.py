@@ -17,7 +17,8 @@ that size, or when rounding lets no set pass (a degenerate tie), ``solve_box_qp_
 proxsuite's dense QP solves the problem and its active set is polished the same way.
 
 The active-set step and its small Cholesky factorisations are compiled (numba, cached on disk):
-box-DDP's backward pass calls them at every knot from its own compiled loop.
+box-DDP's backward pass calls them at every knot from its own compiled loop; so is the projection
+onto general rows by enumeration (``project_by_enumeration``), for a problem's compiled rollouts.
 """
 from __future__ import annotations
 
