@@ -257,7 +257,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
     Measured on 2 cores (box support): the full run about 7 minutes, --quick under half a minute,
-    --body one_link well under one; --support contact takes far longer (a one-link task some 6 minutes
+    --body one_link well under one; --support contact takes far longer (a one-link task some 3 minutes
     of CPU: its closed-loop simulations project every step in Python).
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
