@@ -25,7 +25,7 @@ from numba import njit
 
 REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 CHECK_STATES, CHECK_TOLERANCE = 20, 1e-12  # relative to 1 + |a|, the largest acceleration
-_CHECKED: dict[bytes, bool] = {}  # the check's verdict by the model's arrays: each body is checked once a process
+_CHECKED: dict[bytes, bool] = {}  # the checks' verdicts by what and the model's arrays
 
 
 def compiled_chain(model: pin.Model) -> tuple | None:
@@ -48,24 +48,37 @@ def compiled_chain(model: pin.Model) -> tuple | None:
              np.array([p.rotation for p in placements]), np.array([p.translation for p in placements]),
              np.array(axes), np.array([inertia.matrix() for inertia in list(model.inertias)[1:]]),
              np.array(model.armature, dtype=float), -np.asarray(model.gravity.vector, dtype=float))
-    key = b"".join(np.ascontiguousarray(a).tobytes() for a in (*chain, np.asarray(model.effortLimit)))
+    return chain if agrees(model, chain, "dynamics", largest_mismatch, CHECK_TOLERANCE) else None
+
+
+def agrees(model: pin.Model, chain: tuple, what: str, mismatch, tolerance: float) -> bool:
+    """Whether ``mismatch(model, chain, rng, CHECK_STATES)`` (the compiled ``what`` against
+    Pinocchio's at random states) is within ``tolerance``; warns if not. Each body and ``what`` is
+    checked once a process."""
+    key = what.encode() + b"".join(np.ascontiguousarray(a).tobytes() for a in (*chain, np.asarray(model.effortLimit)))
     if key not in _CHECKED:
-        worst = largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES)
-        _CHECKED[key] = worst <= CHECK_TOLERANCE
+        worst = mismatch(model, chain, np.random.default_rng(0), CHECK_STATES)
+        _CHECKED[key] = worst <= tolerance
         if not _CHECKED[key]:
-            warnings.warn(f"the compiled dynamics differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
-                          stacklevel=2)
-    return chain if _CHECKED[key] else None
+            warnings.warn(f"the compiled {what} differ from Pinocchio's by {worst:.3g}: using Pinocchio's",
+                          stacklevel=3)
+    return _CHECKED[key]
+
+
+def random_states(model: pin.Model, rng: np.random.Generator, states: int):
+    """``states`` random (q, v, tau): q uniform on [-pi, pi], v and tau normal (scale 3 rad/s, and
+    the effort limits clipped to [1, 1e4] N m)."""
+    n = model.nq
+    for _ in range(states):
+        q, v = rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 3.0, n)
+        yield q, v, rng.normal(0.0, 1.0, n) * np.clip(np.asarray(model.effortLimit), 1.0, 1e4)
 
 
 def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
-    """max |a - a_pinocchio| / (1 + |a_pinocchio|) over random states: q uniform on [-pi, pi],
-    v and tau normal (scale 3 rad/s, and the effort limits clipped to [1, 1e4] N m)."""
-    n, data, worst = model.nq, model.createData(), 0.0
-    qdd, work = np.empty(n), workspace(n)
-    for _ in range(states):
-        q, v = rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 3.0, n)
-        tau = rng.normal(0.0, 1.0, n) * np.clip(np.asarray(model.effortLimit), 1.0, 1e4)
+    """max |a - a_pinocchio| / (1 + |a_pinocchio|) over ``random_states``."""
+    data, worst = model.createData(), 0.0
+    qdd, work = np.empty(model.nq), workspace(model.nq)
+    for q, v, tau in random_states(model, rng, states):
         reference = np.asarray(pin.aba(model, data, q, v, tau))
         aba(chain, q, v, tau, work, qdd)
         worst = max(worst, float(np.max(np.abs(qdd - reference)) / (1.0 + np.max(np.abs(reference)))))

@@ -4,7 +4,8 @@ State x = (q, v), control u = tau. With a = ABA(q, v, tau) and time step T:
 
     v+ = v + T a,    q+ = q + T v+                              (``step``: the plan's model)
 
-Derivatives by the chain rule from ``computeABADerivatives`` (da/dq, da/dv, da/dtau = M^-1):
+Derivatives by the chain rule from da/dq, da/dv, da/dtau = M^-1 (``computeABADerivatives``, or
+compiled: ``pinbal.compiled_derivatives``):
 
     dv+/dx = [0 I] + T [da/dq  da/dv],   dv+/du = T M^-1,   dq+/dx = [I 0] + T dv+/dx,   dq+/du = T dv+/du.
 
@@ -14,7 +15,8 @@ the inelastic stops of ``pinbal.joint_stops``: v+ = P(q, v_f) where the free ste
 limit, and it reports the stops' impulses.
 
 ``rollout`` runs the plan's model compiled (``pinbal.compiled_chain``), for bodies whose compiled ABA
-agrees with Pinocchio's (``compiled`` is then True).
+agrees with Pinocchio's (``compiled`` is then True); ``jacobians`` runs compiled, every knot in one
+call, for bodies whose compiled derivatives agree with Pinocchio's too.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ import pinocchio as pin
 
 from pinbal.body import Body
 from pinbal.compiled_chain import closed_loop_rollout, compiled_chain
+from pinbal.compiled_derivatives import compiled_derivatives, step_jacobians
 from pinbal.joint_stops import JointStops
 from pinbal.settings import TIME_STEP
 
@@ -43,6 +46,7 @@ class Dynamics:
         self._model, self._data = body.model, body.model.createData()
         self._chain = compiled_chain(body.model)
         self.compiled = self._chain is not None
+        self._compiled_jacobians = compiled_derivatives(body.model, self._chain)
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """a = ABA(q, v, tau), the joint accelerations (n,)."""
@@ -79,6 +83,16 @@ class Dynamics:
 
     def jacobians(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """fx (N, 2n, 2n) and fu (N, 2n, n) of ``step`` at the knots xs[:N], us[:N]."""
+        if not self._compiled_jacobians:
+            return self._pinocchio_jacobians(xs, us)
+        count, n = len(us), self.n
+        fx, fu = np.empty((count, 2 * n, 2 * n)), np.empty((count, 2 * n, n))
+        step_jacobians(self._chain, self.dt, np.ascontiguousarray(xs[:count], dtype=float),
+                       np.ascontiguousarray(us, dtype=float), fx, fu)
+        return fx, fu
+
+    def _pinocchio_jacobians(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``jacobians`` by ``computeABADerivatives``, one call a knot."""
         n, dt, model, data = self.n, self.dt, self.body.model, self._data
         count = len(us)
         da_dx = np.empty((count, n, 2 * n))
