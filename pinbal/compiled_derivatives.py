@@ -96,6 +96,21 @@ def _add_force_cross(m, f, scale, out):
 
 
 @njit(cache=True)
+def _add_matrix(out, a):
+    """out += a (6 x 6, written out: numba's in-place slice arithmetic costs several times more)."""
+    for r in range(6):
+        for c in range(6):
+            out[r, c] += a[r, c]
+
+
+@njit(cache=True)
+def _add_vector(out, a):
+    """out += a (6-vectors, written out)."""
+    for r in range(6):
+        out[r] += a[r]
+
+
+@njit(cache=True)
 def _descends(parents, i, j):
     """Whether joint i is joint j or one of its descendants (i >= j)."""
     while i > j:
@@ -239,9 +254,9 @@ def _composites(chain, work):
         _times(BC[i], S[i], b[i], True)
         p = parents[i]
         if p >= 0:
-            IC[p] += IC[i]
-            BC[p] += BC[i]
-            F[p] += F[i]
+            _add_matrix(IC[p], IC[i])
+            _add_matrix(BC[p], BC[i])
+            _add_vector(F[p], F[i])
 
 
 @njit(cache=True)
@@ -275,12 +290,12 @@ def _accelerations(chain, tau, work):
         p = parents[i]
         for r in range(6):
             change[i, r] = (0.0 if p < 0 else change[p, r]) + S[i, r] * qdd[i]
-        acc[i] += change[i]
+        _add_vector(acc[i], change[i])
         _times(inertia[i], change[i], force[i], False)
     for i in range(n - 1, -1, -1):
-        F[i] += force[i]
+        _add_vector(F[i], force[i])
         if parents[i] >= 0:
-            force[parents[i]] += force[i]
+            _add_vector(force[parents[i]], force[i])
 
 
 @njit(cache=True)

@@ -46,7 +46,7 @@ class Dynamics:
         self._model, self._data = body.model, body.model.createData()
         self._chain = compiled_chain(body.model)
         self.compiled = self._chain is not None
-        self._compiled_jacobians = compiled_derivatives(body.model, self._chain)
+        self.compiled_jacobians = compiled_derivatives(body.model, self._chain)  # False: computeABADerivatives
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """a = ABA(q, v, tau), the joint accelerations (n,)."""
@@ -83,7 +83,7 @@ class Dynamics:
 
     def jacobians(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """fx (N, 2n, 2n) and fu (N, 2n, n) of ``step`` at the knots xs[:N], us[:N]."""
-        if not self._compiled_jacobians:
+        if not self.compiled_jacobians:
             return self._pinocchio_jacobians(xs, us)
         count, n = len(us), self.n
         fx, fu = np.empty((count, 2 * n, 2 * n)), np.empty((count, 2 * n, n))
@@ -92,7 +92,7 @@ class Dynamics:
         return fx, fu
 
     def _pinocchio_jacobians(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``jacobians`` by ``computeABADerivatives``, one call a knot."""
+        """``jacobians`` by ``computeABADerivatives``, one call a knot (the reference of the compiled ones)."""
         n, dt, model, data = self.n, self.dt, self.body.model, self._data
         count = len(us)
         da_dx = np.empty((count, n, 2 * n))

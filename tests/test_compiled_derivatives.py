@@ -58,7 +58,7 @@ def test_compiled_derivatives_are_central_differences_of_the_compiled_aba(name):
 @pytest.mark.parametrize("name", ["two_link", "four_link"])
 def test_batched_jacobians_equal_pinocchios_and_one_knot_at_a_time(name):
     dynamics = Dynamics(load_body(name, 0.5))
-    assert dynamics._compiled_jacobians
+    assert dynamics.compiled_jacobians
     rng, n = np.random.default_rng(2), dynamics.n
     xs, us = rng.normal(0.0, 1.0, (51, 2 * n)), 20.0 * rng.normal(size=(50, n))
     fx, fu = dynamics.jacobians(xs, us)
@@ -71,7 +71,7 @@ def test_batched_jacobians_equal_pinocchios_and_one_knot_at_a_time(name):
 
 def test_a_solve_on_the_compiled_derivatives_equals_the_solve_on_pinocchios():
     compiled, reference = (BalanceProblem(load_body("four_link", 0.5), 10.0) for _ in range(2))
-    reference.dynamics._compiled_jacobians = False  # computeABADerivatives at every knot
+    reference.dynamics.compiled_jacobians = False  # computeABADerivatives at every knot
     ours, theirs = (solve(p, lqr_guess(p), tolerance=1e-9) for p in (compiled, reference))
     assert ours.iterations == theirs.iterations > 1
     assert ours.cost == pytest.approx(theirs.cost, rel=1e-9)
