@@ -94,7 +94,7 @@ def workspace(n):
             np.empty(6), np.empty((6, 6)), np.empty(6))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _motion_transform(rotation, translation, axis, angle, X):
     """X = [[E, -E [p]x], [0, E]], E = (R Rot(axis, angle))' with Rot by Rodrigues' formula, into X."""
     s, c = np.sin(angle), np.cos(angle)
@@ -102,7 +102,9 @@ def _motion_transform(rotation, translation, axis, angle, X):
     turn = ((c + a[0] * a[0] * r, a[0] * a[1] * r - a[2] * s, a[0] * a[2] * r + a[1] * s),
             (a[0] * a[1] * r + a[2] * s, c + a[1] * a[1] * r, a[1] * a[2] * r - a[0] * s),
             (a[0] * a[2] * r - a[1] * s, a[1] * a[2] * r + a[0] * s, c + a[2] * a[2] * r))
-    X[:] = 0.0
+    for row in range(6):  # written out, as every array operation of these kernels: numba keeps the
+        for col in range(6):  # reference counts of a function's arrays wherever one is an array operation
+            X[row, col] = 0.0
     for row in range(3):
         for col in range(3):
             e = 0.0  # E[row, col] = (R Rot)[col, row]
@@ -116,7 +118,7 @@ def _motion_transform(rotation, translation, axis, angle, X):
         X[row, 5] = -(X[row, 0] * p[1] - X[row, 1] * p[0])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cross(a, b, out):
     """out = a x b (3-vectors)."""
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -124,7 +126,7 @@ def _cross(a, b, out):
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _times(A, x, out, transposed):
     """out = A x, or A'x (6 x 6 by 6)."""
     for r in range(6):
@@ -134,7 +136,7 @@ def _times(A, x, out, transposed):
         out[r] = s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_congruence(X, Ia, out, work):
     """out += X' Ia X (6 x 6); work: a 6 x 6 array."""
     for r in range(6):
@@ -151,7 +153,7 @@ def _add_congruence(X, Ia, out, work):
             out[r, c] += s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _root_to_tips(chain, q, v, work):
     """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring)."""
     parents, rotations, translations, axes, inertias = chain[0], chain[1], chain[2], chain[3], chain[4]
@@ -160,7 +162,8 @@ def _root_to_tips(chain, q, v, work):
     for i in range(len(q)):
         _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
         if parents[i] < 0:
-            vel[i] = 0.0
+            for m in range(6):
+                vel[i, m] = 0.0
         else:
             _times(X[i], vel[parents[i]], vel[i], False)
         for m in range(3):
@@ -168,15 +171,18 @@ def _root_to_tips(chain, q, v, work):
             vel[i, 3 + m] += w[m]
         _cross(vel[i, :3], w, bias[i, :3])  # c = v x (0, w) = (v_lin x w, v_ang x w)
         _cross(vel[i, 3:], w, bias[i, 3:])
-        IA[i] = inertias[i]
+        for r in range(6):
+            for c in range(6):
+                IA[i, r, c] = inertias[i, r, c]
         _times(inertias[i], vel[i], h, False)
         _cross(vel[i, 3:], h[:3], pA[i, :3])  # v x* h = (v_ang x h_lin, v_ang x h_ang + v_lin x h_lin)
         _cross(vel[i, 3:], h[3:], pA[i, 3:])
         _cross(vel[i, :3], h[:3], t)
-        pA[i, 3:] += t
+        for m in range(3):
+            pA[i, 3 + m] += t[m]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tips_to_root(chain, tau, work):
     """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring)."""
     parents, axes, armature = chain[0], chain[3], chain[5]
@@ -199,10 +205,11 @@ def _tips_to_root(chain, tau, work):
             pa[r] += pA[i, r] + U[i, r] * (u[i] / D[i])
         _add_congruence(X[i], Ia, IA[p], work[12])
         _times(X[i], pa, work[10], True)
-        pA[p] += work[10]
+        for r in range(6):
+            pA[p, r] += work[10][r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def aba(chain, q, v, tau, work, qdd):
     """qdd = ABA(q, v, tau) into qdd (the module docstring); ``work`` from ``workspace(n)``."""
     parents, axes, base = chain[0], chain[3], chain[6]
@@ -220,7 +227,7 @@ def aba(chain, q, v, tau, work, qdd):
             acc[i, 3 + m] += axes[i, m] * qdd[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clip(u, lower, upper):
     """min(upper, max(lower, u)), NaN kept (np.minimum(upper, np.maximum(lower, u)))."""
     if u < lower:
@@ -236,9 +243,11 @@ def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, x
     v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+, less offsets_i, into xs_{i+1}."""
     n = len(lower)
     work, qdd, dx = workspace(n), np.empty(n), np.empty(2 * n)
-    xs[0] = x0
+    for j in range(2 * n):
+        xs[0, j] = x0[j]
     for i in range(len(u_ff)):
-        dx[:] = xs[i] - xs_ref[i]
+        for j in range(2 * n):
+            dx[j] = xs[i, j] - xs_ref[i, j]
         for a in range(n):
             s = 0.0
             for b in range(2 * n):

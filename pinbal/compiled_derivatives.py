@@ -73,7 +73,7 @@ def derivative_workspace(n):
             np.empty(6), np.empty((4, 3, 3)), np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_motion_cross(m, s, scale, out):
     """out += scale (m x s), the motion cross product (w x s_lin + v x s_ang, w x s_ang) of m = (v, w)."""
     out[0] += scale * (m[4] * s[2] - m[5] * s[1] + m[1] * s[5] - m[2] * s[4])
@@ -84,7 +84,7 @@ def _add_motion_cross(m, s, scale, out):
     out[5] += scale * (m[3] * s[4] - m[4] * s[3])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_force_cross(m, f, scale, out):
     """out += scale (m x* f), the force cross product (w x f_lin, w x f_ang + v x f_lin) of m = (v, w)."""
     out[0] += scale * (m[4] * f[2] - m[5] * f[1])
@@ -95,7 +95,7 @@ def _add_force_cross(m, f, scale, out):
     out[5] += scale * (m[3] * f[4] - m[4] * f[3] + m[0] * f[1] - m[1] * f[0])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_matrix(out, a):
     """out += a (6 x 6, written out: numba's in-place slice arithmetic costs several times more)."""
     for r in range(6):
@@ -103,14 +103,14 @@ def _add_matrix(out, a):
             out[r, c] += a[r, c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_vector(out, a):
     """out += a (6-vectors, written out)."""
     for r in range(6):
         out[r] += a[r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _descends(parents, i, j):
     """Whether joint i is joint j or one of its descendants (i >= j)."""
     while i > j:
@@ -118,13 +118,13 @@ def _descends(parents, i, j):
     return i == j
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dot(a, b):
     """a'b of two 6-vectors."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _world_inertia(inertia, R, p, out):
     """The spatial inertia (Pinocchio's layout [[m 1, -m [c]x], [m [c]x, I_o]], about the frame's
     origin) of a body frame at (R, p) in world coordinates: c -> p + R c, I_c -> R I_c R', with
@@ -160,7 +160,7 @@ def _world_inertia(inertia, R, p, out):
             out[r, 3 + col] = out[3 + col, r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cross_matrix(x, out):
     """out = [x]x, the 3 x 3 matrix of x cross."""
     out[0, 0], out[0, 1], out[0, 2] = 0.0, -x[2], x[1]
@@ -168,7 +168,7 @@ def _cross_matrix(x, out):
     out[2, 0], out[2, 1], out[2, 2] = -x[1], x[0], 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bias_matrix(inertia, v, h, out, crosses):
     """out = B = I [v]x - [v]x* I + [h]x-bar, that is B m = I (v x m) - v x* I m - m x* h (module
     docstring), from the blocks [v]x = [[W, V], [0, W]], [v]x* = [[W, 0], [V, W]] (W = [v_ang]x,
@@ -199,7 +199,7 @@ def _bias_matrix(inertia, v, h, out, crosses):
             out[3 + r, 3 + c] += H_ang[r, c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _world_placement(X, R_parent, p_parent, translation, R, p):
     """R = R_parent (R_i Rot(a_i, q_i)) and p = p_parent + R_parent p_i, from X_i (its upper left
     block is (R_i Rot)'); R_parent None: the world's frame."""
