@@ -25,7 +25,7 @@ from numba import njit
 
 REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 CHECK_STATES, CHECK_TOLERANCE = 20, 1e-12  # relative to 1 + |a|, the largest acceleration
-_CHECKED: dict[bytes, bool] = {}  # the check's verdict by the model's arrays: each body is checked once a process
+_CHECKED: dict[bytes, bool] = {}  # the checks' verdicts by what and the model's arrays
 
 
 def compiled_chain(model: pin.Model) -> tuple | None:
@@ -66,14 +66,20 @@ def checked_once(arrays: tuple, what: str, tolerance: float, mismatch) -> bool:
     return _CHECKED[key]
 
 
-def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
-    """max |a - a_pinocchio| / (1 + |a_pinocchio|) over random states: q uniform on [-pi, pi],
-    v and tau normal (scale 3 rad/s, and the effort limits clipped to [1, 1e4] N m)."""
-    n, data, worst = model.nq, model.createData(), 0.0
-    qdd, work = np.empty(n), workspace(n)
+def random_states(model: pin.Model, rng: np.random.Generator, states: int):
+    """``states`` random (q, v, tau): q uniform on [-pi, pi], v and tau normal (scale 3 rad/s, and
+    the effort limits clipped to [1, 1e4] N m)."""
+    n = model.nq
     for _ in range(states):
         q, v = rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 3.0, n)
-        tau = rng.normal(0.0, 1.0, n) * np.clip(np.asarray(model.effortLimit), 1.0, 1e4)
+        yield q, v, rng.normal(0.0, 1.0, n) * np.clip(np.asarray(model.effortLimit), 1.0, 1e4)
+
+
+def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
+    """max |a - a_pinocchio| / (1 + |a_pinocchio|) over ``random_states``."""
+    data, worst = model.createData(), 0.0
+    qdd, work = np.empty(model.nq), workspace(model.nq)
+    for q, v, tau in random_states(model, rng, states):
         reference = np.asarray(pin.aba(model, data, q, v, tau))
         aba(chain, q, v, tau, work, qdd)
         worst = max(worst, float(np.max(np.abs(qdd - reference)) / (1.0 + np.max(np.abs(reference)))))
@@ -89,7 +95,7 @@ def workspace(n):
             np.empty(6), np.empty((6, 6)), np.empty(6))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _motion_transform(rotation, translation, axis, angle, X):
     """X = [[E, -E [p]x], [0, E]], E = (R Rot(axis, angle))' with Rot by Rodrigues' formula, into X."""
     s, c = np.sin(angle), np.cos(angle)
@@ -97,7 +103,9 @@ def _motion_transform(rotation, translation, axis, angle, X):
     turn = ((c + a[0] * a[0] * r, a[0] * a[1] * r - a[2] * s, a[0] * a[2] * r + a[1] * s),
             (a[0] * a[1] * r + a[2] * s, c + a[1] * a[1] * r, a[1] * a[2] * r - a[0] * s),
             (a[0] * a[2] * r - a[1] * s, a[1] * a[2] * r + a[0] * s, c + a[2] * a[2] * r))
-    X[:] = 0.0
+    for row in range(6):  # written out, as every array operation of these kernels: numba keeps the
+        for col in range(6):  # reference counts of a function's arrays wherever one is an array operation
+            X[row, col] = 0.0
     for row in range(3):
         for col in range(3):
             e = 0.0  # E[row, col] = (R Rot)[col, row]
@@ -111,7 +119,7 @@ def _motion_transform(rotation, translation, axis, angle, X):
         X[row, 5] = -(X[row, 0] * p[1] - X[row, 1] * p[0])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cross(a, b, out):
     """out = a x b (3-vectors)."""
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -119,7 +127,7 @@ def _cross(a, b, out):
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _times(A, x, out, transposed):
     """out = A x, or A'x (6 x 6 by 6)."""
     for r in range(6):
@@ -129,7 +137,7 @@ def _times(A, x, out, transposed):
         out[r] = s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_congruence(X, Ia, out, work):
     """out += X' Ia X (6 x 6); work: a 6 x 6 array."""
     for r in range(6):
@@ -146,7 +154,7 @@ def _add_congruence(X, Ia, out, work):
             out[r, c] += s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _root_to_tips(chain, q, v, work):
     """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring)."""
     parents, rotations, translations, axes, inertias = chain[0], chain[1], chain[2], chain[3], chain[4]
@@ -155,7 +163,8 @@ def _root_to_tips(chain, q, v, work):
     for i in range(len(q)):
         _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
         if parents[i] < 0:
-            vel[i] = 0.0
+            for m in range(6):
+                vel[i, m] = 0.0
         else:
             _times(X[i], vel[parents[i]], vel[i], False)
         for m in range(3):
@@ -163,15 +172,18 @@ def _root_to_tips(chain, q, v, work):
             vel[i, 3 + m] += w[m]
         _cross(vel[i, :3], w, bias[i, :3])  # c = v x (0, w) = (v_lin x w, v_ang x w)
         _cross(vel[i, 3:], w, bias[i, 3:])
-        IA[i] = inertias[i]
+        for r in range(6):
+            for c in range(6):
+                IA[i, r, c] = inertias[i, r, c]
         _times(inertias[i], vel[i], h, False)
         _cross(vel[i, 3:], h[:3], pA[i, :3])  # v x* h = (v_ang x h_lin, v_ang x h_ang + v_lin x h_lin)
         _cross(vel[i, 3:], h[3:], pA[i, 3:])
         _cross(vel[i, :3], h[:3], t)
-        pA[i, 3:] += t
+        for m in range(3):
+            pA[i, 3 + m] += t[m]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _tips_to_root(chain, tau, work):
     """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring)."""
     parents, axes, armature = chain[0], chain[3], chain[5]
@@ -194,10 +206,11 @@ def _tips_to_root(chain, tau, work):
             pa[r] += pA[i, r] + U[i, r] * (u[i] / D[i])
         _add_congruence(X[i], Ia, IA[p], work[12])
         _times(X[i], pa, work[10], True)
-        pA[p] += work[10]
+        for r in range(6):
+            pA[p, r] += work[10][r]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def aba(chain, q, v, tau, work, qdd):
     """qdd = ABA(q, v, tau) into qdd (the module docstring); ``work`` from ``workspace(n)``."""
     parents, axes, base = chain[0], chain[3], chain[6]
@@ -215,7 +228,7 @@ def aba(chain, q, v, tau, work, qdd):
             acc[i, 3 + m] += axes[i, m] * qdd[i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clip(u, lower, upper):
     """min(upper, max(lower, u)), NaN kept (np.minimum(upper, np.maximum(lower, u)))."""
     if u < lower:
@@ -225,10 +238,11 @@ def _clip(u, lower, upper):
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us):
     """us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper) into us[i]; dx: a 2n work vector."""
-    dx[:] = xs[i] - xs_ref[i]
+    for j in range(len(dx)):
+        dx[j] = xs[i, j] - xs_ref[i, j]
     for a in range(len(lower)):
         s = 0.0
         for b in range(len(dx)):
@@ -236,7 +250,7 @@ def feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us):
         us[i, a] = _clip(u_ff[i, a] + s, lower[a], upper[a])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def euler_step(i, chain, dt, xs, us, offsets, work, qdd):
     """xs_{i+1} = the Euler step v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+ from xs_i, less offsets_i."""
     n = len(qdd)
@@ -253,7 +267,8 @@ def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, x
     v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+, less offsets_i, into xs_{i+1}."""
     n = len(lower)
     work, qdd, dx = workspace(n), np.empty(n), np.empty(2 * n)
-    xs[0] = x0
+    for j in range(2 * n):
+        xs[0, j] = x0[j]
     for i in range(len(u_ff)):
         feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
         euler_step(i, chain, dt, xs, us, offsets, work, qdd)
