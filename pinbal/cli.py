@@ -256,9 +256,10 @@ def template():
 def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, starts, engine, address):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
-    Measured on 2 cores (box support): the full run about 7 minutes, --quick under half a minute,
-    --body one_link well under one; --support contact takes far longer (a one-link task some 3 minutes
-    of CPU: its closed-loop simulations project every step in Python).
+    Measured on 2 cores (box support): the full run about 6 CPU-minutes (7-9 minutes of wall on a
+    loaded machine), --quick under half a minute, --body one_link well under one; --support
+    contact takes far longer (a one-link task some 3 minutes of CPU: its closed-loop simulations
+    project every step in Python).
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
     SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only.
