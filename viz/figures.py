@@ -34,9 +34,12 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def _trajectory(out: Path, body: str, foot: float, push: float, controller: str = "ddp"):
-    direction = 1 if push > 0 else -1
-    path = task_dir(out, body, foot, direction) / f"{_push_name(push)}_{controller}.npz"
+def _trajectory(out: Path, body: str, foot: float, row: dict, controller: str = "ddp"):
+    """t, q, tau of the row's push from its task's cache folder (the contact's apart: its row says
+    ``support`` and ``friction``)."""
+    push, support, friction = row["push"], row.get("support") or "box", row.get("friction")
+    folder = task_dir(out, body, foot, 1 if push > 0 else -1, support, 0.8 if friction is None else friction)
+    path = folder / f"{_push_name(push)}_{controller}.npz"
     with np.load(path) as data:
         return data["t"], data["q"], data["tau"]
 
@@ -53,7 +56,7 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
     cmap = plt.get_cmap("viridis")
     largest = max(abs(r["push"]) for r in rows)
     for row in rows:
-        t, q, tau = _trajectory(out, body, foot, row["push"])
+        t, q, tau = _trajectory(out, body, foot, row)
         style = "-" if abs(row["push"]) < switch else "--"
         colour = cmap(abs(row["push"]) / largest)
         label = f"{row['push']:g} N s" + (" (falls)" if row["falls"] else "")
@@ -118,7 +121,7 @@ def shoulder_figure(out: Path, results, body: str) -> Path | None:
         largest = max((abs(r["push"]) for r in rows), default=1.0)
         backward = [r["push"] for r in rows if r["push"] < 0]
         for row in rows:
-            t, q, _ = _trajectory(out, body, foot, row["push"])
+            t, q, _ = _trajectory(out, body, foot, row)
             forward = row["push"] > 0
             colour = plt.get_cmap("Blues" if forward else "Greens")(0.3 + 0.7 * abs(row["push"]) / largest)
             if backward and row["push"] == min(backward):
@@ -162,7 +165,7 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
     body = load_body(body_name, foot)
     fig, axes = plt.subplots(1, len(panels), figsize=(max(5 * len(panels), 7.5), 5), squeeze=False)
     for ax, row in zip(axes[0], panels):
-        t, q, _ = _trajectory(out, body_name, foot, row["push"])
+        t, q, _ = _trajectory(out, body_name, foot, row)
         names = [next((f.name for f in body.model.frames if f.parentJoint == j and f.type == pin.FrameType.BODY),
                       body.joint_names[j - 1]) for j in range(1, body.model.njoints)]
         every = max(1, int(round(STROBE_SECONDS / (t[1] - t[0]))))
