@@ -34,13 +34,17 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def _trajectory(out: Path, body: str, foot: float, row: dict, controller: str = "ddp"):
-    """t, q, tau of the row's push from its task's cache folder (the contact's apart: its row says
+def _plan_path(out: Path, body: str, foot: float, row: dict, controller: str = "ddp") -> Path:
+    """The row's trajectory file in its task's cache folder (the contact's apart: its row says
     ``support`` and ``friction``)."""
     push, support, friction = row["push"], row.get("support") or "box", row.get("friction")
     folder = task_dir(out, body, foot, 1 if push > 0 else -1, support, 0.8 if friction is None else friction)
-    path = folder / f"{_push_name(push)}_{controller}.npz"
-    with np.load(path) as data:
+    return folder / f"{_push_name(push)}_{controller}.npz"
+
+
+def _trajectory(out: Path, body: str, foot: float, row: dict, controller: str = "ddp"):
+    """t, q, tau of the row's push (``_plan_path``)."""
+    with np.load(_plan_path(out, body, foot, row, controller)) as data:
         return data["t"], data["q"], data["tau"]
 
 
@@ -193,9 +197,8 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
     fig.tight_layout()
     path = _save(fig, Path(out) / "figures" / f"{body_name}_foot{foot:g}_strobe.png")
     for row in panels:  # the same strobes as pages to turn around in a browser, next to the PNG
-        npz = task_dir(out, body_name, foot, 1 if row["push"] > 0 else -1) / f"{_push_name(row['push'])}_ddp.npz"
-        write_strobe_html(npz, path.with_name(f"{body_name}_foot{foot:g}_{_push_name(row['push'])}_strobe.html"),
-                          STROBE_SECONDS)
+        page = path.with_name(f"{body_name}_foot{foot:g}_{_push_name(row['push'])}_strobe.html")
+        write_strobe_html(_plan_path(out, body_name, foot, row), page, STROBE_SECONDS)
     return path
 
 
