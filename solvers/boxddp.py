@@ -69,6 +69,7 @@ from numba import njit
 
 from pinbal.solvers.errors import SolverError
 from pinbal.solvers.qp import (
+    InfeasibleQP,
     cholesky,
     cholesky_solve,
     constrained_gain,
@@ -503,7 +504,9 @@ def _accepted(actual: float, expected: float, gapped: bool, tolerance: float) ->
 
 def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, mu: float, k_warm):
     """The backward pass at the smallest mu (raised by MU_FACTOR) where Quu + mu I is positive
-    definite: (backward, mu, None), or (None, mu, reason) when proxsuite fails or mu overflows."""
+    definite: (backward, mu, None), or (None, mu, reason) when proxsuite fails, a knot's state
+    admits no control (C(x) u <= d(x) and the box empty: a guess's state the support cannot
+    hold), or mu overflows."""
     while True:
         try:
             return _backward(problem, derivatives, us, gaps, mu, k_warm), mu, None
@@ -511,7 +514,7 @@ def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, 
             mu *= MU_FACTOR
             if mu > MU_MAX:
                 return None, mu, "regularisation overflow (Quu never positive definite)"
-        except SolverError as error:  # solve_box_qp: proxsuite did not reach its precision
+        except (SolverError, InfeasibleQP) as error:
             return None, mu, str(error)
 
 

@@ -361,3 +361,30 @@ def test_ddp_with_general_constraints_equals_the_whole_horizon_qp(seed):
     np.testing.assert_allclose(solution.us, us_star, atol=1e-8)
     violation = solution.us @ problem.C.T + solution.xs[:-1] @ problem.D.T - problem.e
     assert violation.max() <= 1e-9
+
+
+class EmptyLinearisation(MixedConstrainedLQ):
+    """The constrained problem with a box |u| <= 1 whose linearised rows (``derivatives``) add
+    u_1 <= -2: the backward pass's QP at every knot is empty, while the rollouts' projection
+    (``control_constraint``) still finds controls, as when rounding empties a nearly degenerate
+    contact set at one knot."""
+
+    def __init__(self, rng):
+        super().__init__(rng)
+        self.u_lower, self.u_upper = -np.ones(self.B.shape[1]), np.ones(self.B.shape[1])
+
+    def derivatives(self, xs, us):
+        d = super().derivatives(xs, us)
+        C, bound, Cx = d.control_constraints
+        n, nu = us.shape
+        C = np.concatenate((C, np.broadcast_to(np.eye(nu)[:1], (n, 1, nu))), axis=1)
+        bound = np.concatenate((bound, np.full((n, 1), -2.0)), axis=1)
+        Cx = np.concatenate((Cx, np.zeros((n, 1, Cx.shape[2]))), axis=1)
+        return Derivatives(**{**d.__dict__, "control_constraints": (C, bound, Cx)})
+
+
+def test_a_knot_whose_qp_admits_no_control_ends_the_solve_with_the_reason():
+    """The solve stops and says why, it does not raise (a contact reproduction once died of an
+    InfeasibleQP in a random start's backward pass)."""
+    solution = solve(EmptyLinearisation(np.random.default_rng(0)))
+    assert not solution.converged and "infeasible" in solution.reason, solution.reason
