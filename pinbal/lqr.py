@@ -7,6 +7,10 @@ u = -G x, with P from the discrete algebraic Riccati equation
 
 and cost-to-go x'Px (no factor 1/2, as the criterion). The baseline controller clips u to the
 torque limits.
+
+Every ``BalanceProblem`` (each rung of a ladder, each random start) needs the LQR of its body and
+settings; the Riccati equation is solved once a process for each (A, B, Q, R) and the result
+reused (scipy's ``solve_discrete_are`` took 16-40 ms a call here, a small push's whole solve).
 """
 from __future__ import annotations
 
@@ -29,14 +33,28 @@ class LQR:
     gain: np.ndarray  # u = -gain x
 
 
+_SOLVED: dict[bytes, LQR] = {}  # the LQRs of this process, by the bytes of (A, B, Q, R)
+
+
 def upright_lqr(dynamics: Dynamics, criterion: Criterion) -> LQR:
-    """DARE solution of the criterion linearised at upright."""
+    """DARE solution of the criterion linearised at upright (solved once for the same A, B, Q, R)."""
     n = dynamics.n
     fx, fu = dynamics.jacobians(np.zeros((1, 2 * n)), np.zeros((1, n)))
     A, B = fx[0], fu[0]
     Q = np.diag(criterion.state_weights)
     R = np.diag(criterion.torque_weights)
+    key = b"".join(np.ascontiguousarray(a).tobytes() for a in (A, B, Q, R))
+    if key not in _SOLVED:
+        _SOLVED[key] = _solve(A, B, Q, R)
+    return _SOLVED[key]
+
+
+def _solve(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> LQR:
+    """P of the discrete algebraic Riccati equation and the gain G (module docstring)."""
     P = solve_discrete_are(A, B, Q, R)
     P = 0.5 * (P + P.T)
     gain = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-    return LQR(A=A, B=B, P=P, gain=gain)
+    arrays = [np.array(a) for a in (A, B, P, gain)]
+    for a in arrays:
+        a.flags.writeable = False  # shared by every problem of these settings
+    return LQR(*arrays)
