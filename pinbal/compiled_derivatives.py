@@ -37,7 +37,7 @@ import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from pinbal.compiled_chain import CHECK_STATES, _motion_transform, _times, checked_once, random_states, workspace
+from pinbal.compiled_chain import CHECK_STATES, _motion_transform, _times, checked_once, random_states
 
 CHECK_TOLERANCE = 1e-10  # relative to 1 + the largest entry of each Pinocchio block
 
@@ -54,25 +54,16 @@ def largest_derivative_mismatch(model: pin.Model, chain: tuple, rng: np.random.G
     """max over ``compiled_chain.random_states`` and the blocks da/dq, da/dv, M^-1 of
     max |J - J_pinocchio| / (1 + max |J_pinocchio|)."""
     n, data, worst = model.nq, model.createData(), 0.0
-    da_dq, da_dv, minv, work = np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), derivative_workspace(n)
-    for q, v, tau in random_states(model, rng, states):
-        reference = [np.array(block) for block in pin.computeABADerivatives(model, data, q, v, tau)]
+    knots = list(random_states(model, rng, states))
+    q, v, tau = (np.array(column) for column in zip(*knots))
+    da_dq, da_dv, minv = np.empty((states, n, n)), np.empty((states, n, n)), np.empty((states, n, n))
+    aba_derivatives(chain, np.hstack((q, v)), tau, da_dq, da_dv, minv)
+    for k, knot in enumerate(knots):
+        reference = [np.array(block) for block in pin.computeABADerivatives(model, data, *knot)]
         reference[2] = np.triu(reference[2]) + np.triu(reference[2], 1).T
-        aba_derivatives(chain, q, v, tau, work, da_dq, da_dv, minv)
-        for ours, theirs in zip((da_dq, da_dv, minv), reference):
+        for ours, theirs in zip((da_dq[k], da_dv[k], minv[k]), reference):
             worst = max(worst, float(np.max(np.abs(ours - theirs)) / (1.0 + np.max(np.abs(theirs)))))
     return worst
-
-
-@njit(cache=True)
-def derivative_workspace(n):
-    """The ABA's work arrays (for X_i), qdd, then per joint (world frame) R, p, S, v, a, IC, BC, F, r,
-    b; dtau (n, 3n), the Cholesky factor of M (n, n), four 6-vectors, four 3 x 3 matrices, then per
-    joint I, and two 6-vectors."""
-    return (workspace(n), np.empty(n), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 6)), np.empty((n, 6)),
-            np.empty((n, 6)), np.empty((n, 6, 6)), np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)),
-            np.empty((n, 6)), np.empty((n, 3 * n)), np.empty((n, n)), np.empty(6), np.empty(6), np.empty(6),
-            np.empty(6), np.empty((4, 3, 3)), np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)))
 
 
 @njit(cache=True, inline="always")
@@ -136,22 +127,22 @@ def _world_inertia(inertia, R, p, out):
     cw = (p[0] + R[0, 0] * c[0] + R[0, 1] * c[1] + R[0, 2] * c[2], p[1] + R[1, 0] * c[0] + R[1, 1] * c[1] + R[1, 2] * c[2],
           p[2] + R[2, 0] * c[0] + R[2, 1] * c[1] + R[2, 2] * c[2])
     squared, squared_w = c[0] * c[0] + c[1] * c[1] + c[2] * c[2], cw[0] * cw[0] + cw[1] * cw[1] + cw[2] * cw[2]
-    central = out[:3, :3]  # scratch for I_c R' before the block is set
-    for r in range(3):
+    for r in range(3):  # I_c R' into the upper left block, scratch before that block is set
         for col in range(3):
             total = 0.0
             for k in range(3):
                 i_c = inertia[3 + r, 3 + k] - m * ((squared if r == k else 0.0) - c[r] * c[k])
                 total += i_c * R[col, k]
-            central[r, col] = total
+            out[r, col] = total
     for r in range(3):
         for col in range(3):
             total = 0.0
             for k in range(3):
-                total += R[r, k] * central[k, col]
+                total += R[r, k] * out[k, col]
             out[3 + r, 3 + col] = total + m * ((squared_w if r == col else 0.0) - cw[r] * cw[col])
-    out[:3, :3] = 0.0
     for r in range(3):
+        for col in range(3):
+            out[r, col] = 0.0
         out[r, r] = m
         for col in range(3):
             out[3 + r, col] = 0.0
@@ -163,11 +154,11 @@ def _world_inertia(inertia, R, p, out):
 
 
 @njit(cache=True, inline="always")
-def _cross_matrix(x, out):
-    """out = [x]x, the 3 x 3 matrix of x cross."""
-    out[0, 0], out[0, 1], out[0, 2] = 0.0, -x[2], x[1]
-    out[1, 0], out[1, 1], out[1, 2] = x[2], 0.0, -x[0]
-    out[2, 0], out[2, 1], out[2, 2] = -x[1], x[0], 0.0
+def _cross_matrix(x, o, out, which):
+    """out[which] = [y]x, the 3 x 3 matrix of y cross, y = x[o:o + 3]."""
+    out[which, 0, 0], out[which, 0, 1], out[which, 0, 2] = 0.0, -x[o + 2], x[o + 1]
+    out[which, 1, 0], out[which, 1, 1], out[which, 1, 2] = x[o + 2], 0.0, -x[o]
+    out[which, 2, 0], out[which, 2, 1], out[which, 2, 2] = -x[o + 1], x[o], 0.0
 
 
 @njit(cache=True, inline="always")
@@ -175,82 +166,80 @@ def _bias_matrix(inertia, v, h, out, crosses):
     """out = B = I [v]x - [v]x* I + [h]x-bar, that is B m = I (v x m) - v x* I m - m x* h (module
     docstring), from the blocks [v]x = [[W, V], [0, W]], [v]x* = [[W, 0], [V, W]] (W = [v_ang]x,
     V = [v_lin]x) and m -> -m x* h = [[0, H_lin], [H_lin, H_ang]] m; ``crosses`` a (4, 3, 3) scratch."""
-    W, V, H_lin, H_ang = crosses[0], crosses[1], crosses[2], crosses[3]
-    _cross_matrix(v[3:], W)
-    _cross_matrix(v[:3], V)
-    _cross_matrix(h[:3], H_lin)
-    _cross_matrix(h[3:], H_ang)
+    _cross_matrix(v, 3, crosses, 0)  # W
+    _cross_matrix(v, 0, crosses, 1)  # V
+    _cross_matrix(h, 0, crosses, 2)  # H_lin
+    _cross_matrix(h, 3, crosses, 3)  # H_ang
     for r in range(6):
         for c in range(3):
             left, right = 0.0, 0.0
             for k in range(3):
-                left += inertia[r, k] * W[k, c]
-                right += inertia[r, k] * V[k, c] + inertia[r, 3 + k] * W[k, c]
+                left += inertia[r, k] * crosses[0, k, c]
+                right += inertia[r, k] * crosses[1, k, c] + inertia[r, 3 + k] * crosses[0, k, c]
             out[r, c], out[r, 3 + c] = left, right
     for r in range(3):
         for c in range(6):
             top, bottom = 0.0, 0.0
             for k in range(3):
-                top += W[r, k] * inertia[k, c]
-                bottom += V[r, k] * inertia[k, c] + W[r, k] * inertia[3 + k, c]
+                top += crosses[0, r, k] * inertia[k, c]
+                bottom += crosses[1, r, k] * inertia[k, c] + crosses[0, r, k] * inertia[3 + k, c]
             out[r, c] -= top
             out[3 + r, c] -= bottom
         for c in range(3):
-            out[r, 3 + c] += H_lin[r, c]
-            out[3 + r, c] += H_lin[r, c]
-            out[3 + r, 3 + c] += H_ang[r, c]
+            out[r, 3 + c] += crosses[2, r, c]
+            out[3 + r, c] += crosses[2, r, c]
+            out[3 + r, 3 + c] += crosses[3, r, c]
 
 
 @njit(cache=True, inline="always")
-def _world_placement(X, R_parent, p_parent, translation, R, p):
-    """R = R_parent (R_i Rot(a_i, q_i)) and p = p_parent + R_parent p_i, from X_i (its upper left
-    block is (R_i Rot)'); R_parent None: the world's frame."""
+def _world_placement(X, translations, Rw, pw, i, p):
+    """Rw_i = Rw_p (R_i Rot(a_i, q_i)) and pw_i = pw_p + Rw_p p_i, from X_i (its upper left block is
+    (R_i Rot)'); p < 0: the world's frame."""
     for r in range(3):
-        if R_parent is None:
-            p[r] = translation[r]
-            for col in range(3):
-                R[r, col] = X[col, r]
-            continue
-        p[r] = p_parent[r]
-        for col in range(3):
-            p[r] += R_parent[r, col] * translation[col]
-            R[r, col] = R_parent[r, 0] * X[col, 0] + R_parent[r, 1] * X[col, 1] + R_parent[r, 2] * X[col, 2]
-
-
-@njit(cache=True)
-def _world_kinematics(chain, q, v, work):
-    """Per joint the world placement R, p, S, v, the acceleration a at qdd = 0, and I (also into IC),
-    B (into BC) and f (into F) of its body alone."""
-    parents, rotations, translations, axes, base = chain[0], chain[1], chain[2], chain[3], chain[6]
-    X, Rw, pw, S, vel, acc = work[0][0], work[2], work[3], work[4], work[5], work[6]
-    IC, BC, F, h, crosses, inertia = work[7], work[8], work[9], work[14], work[18], work[19]
-    for i in range(len(q)):
-        p = parents[i]
-        _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
         if p < 0:
-            _world_placement(X[i], None, None, translations[i], Rw[i], pw[i])
-        else:
-            _world_placement(X[i], Rw[p], pw[p], translations[i], Rw[i], pw[i])
+            pw[i, r] = translations[i, r]
+            for col in range(3):
+                Rw[i, r, col] = X[i, col, r]
+            continue
+        pw[i, r] = pw[p, r]
+        for col in range(3):
+            pw[i, r] += Rw[p, r, col] * translations[i, col]
+            Rw[i, r, col] = Rw[p, r, 0] * X[i, col, 0] + Rw[p, r, 1] * X[i, col, 1] + Rw[p, r, 2] * X[i, col, 2]
+
+
+@njit(cache=True, inline="always")
+def _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, h, crosses):
+    """Per joint the world placement R, p, S, v, the acceleration a at qdd = 0, and I (also into IC),
+    B (into BC) and f (into F) of its body alone, at the knot (q, v) = xs[k]."""
+    parents, rotations, translations, axes, inertias, base = chain[0], chain[1], chain[2], chain[3], chain[4], \
+        chain[6]
+    n = len(parents)
+    for i in range(n):
+        p = parents[i]
+        _motion_transform(rotations[i], translations[i], axes[i], xs[k, i], X[i])
+        _world_placement(X, translations, Rw, pw, i, p)
         for r in range(3):
             S[i, 3 + r] = Rw[i, r, 0] * axes[i, 0] + Rw[i, r, 1] * axes[i, 1] + Rw[i, r, 2] * axes[i, 2]
-        w, o = S[i, 3:], pw[i]
-        S[i, 0], S[i, 1], S[i, 2] = o[1] * w[2] - o[2] * w[1], o[2] * w[0] - o[0] * w[2], o[0] * w[1] - o[1] * w[0]
+        S[i, 0] = pw[i, 1] * S[i, 5] - pw[i, 2] * S[i, 4]  # p x w
+        S[i, 1] = pw[i, 2] * S[i, 3] - pw[i, 0] * S[i, 5]
+        S[i, 2] = pw[i, 0] * S[i, 4] - pw[i, 1] * S[i, 3]
         for r in range(6):
-            vel[i, r] = (0.0 if p < 0 else vel[p, r]) + S[i, r] * v[i]
+            vel[i, r] = (0.0 if p < 0 else vel[p, r]) + S[i, r] * xs[k, n + i]
             acc[i, r] = base[r] if p < 0 else acc[p, r]
-        _add_motion_cross(vel[i], S[i], v[i], acc[i])
-        _world_inertia(chain[4][i], Rw[i], pw[i], inertia[i])
-        IC[i] = inertia[i]
+        _add_motion_cross(vel[i], S[i], xs[k, n + i], acc[i])
+        _world_inertia(inertias[i], Rw[i], pw[i], inertia[i])
+        for r in range(6):
+            for c in range(6):
+                IC[i, r, c] = inertia[i, r, c]
         _times(IC[i], vel[i], h, False)
         _times(IC[i], acc[i], F[i], False)
         _add_force_cross(vel[i], h, 1.0, F[i])
         _bias_matrix(IC[i], vel[i], h, BC[i], crosses)
 
 
-@njit(cache=True)
-def _composites(chain, work):
+@njit(cache=True, inline="always")
+def _composites(parents, S, IC, BC, F, r, b):
     """IC, BC and F summed over each subtree, then r_i = IC_i S_i and b_i = BC_i'S_i."""
-    parents, S, IC, BC, F, r, b = chain[0], work[4], work[7], work[8], work[9], work[10], work[11]
     for i in range(len(parents) - 1, -1, -1):
         _times(IC[i], S[i], r[i], False)
         _times(BC[i], S[i], b[i], True)
@@ -261,37 +250,37 @@ def _composites(chain, work):
             _add_vector(F[p], F[i])
 
 
-@njit(cache=True)
-def _mass_matrix(chain, work, M):
-    """M_ij = r_i'S_j for i >= j, S_i'r_j for i an ancestor of j, plus the armature (module docstring)."""
-    parents, armature, S, r = chain[0], chain[5], work[4], work[10]
+@njit(cache=True, inline="always")
+def _mass_matrix(parents, armature, S, r, dtau):
+    """M_ij = r_i'S_j for i >= j, S_i'r_j for i an ancestor of j, plus the armature (module
+    docstring), into the columns 2n.. of dtau."""
     n = len(parents)
-    M[:] = 0.0
+    for i in range(n):
+        for j in range(n):
+            dtau[i, 2 * n + j] = 0.0
     for j in range(n):
         for i in range(j, n):
             if _descends(parents, i, j):
-                M[i, j] = _dot(r[i], S[j])
-        M[j, j] += armature[j]
+                dtau[i, 2 * n + j] = _dot(r[i], S[j])
+        dtau[j, 2 * n + j] += armature[j]
         i = parents[j]
         while i >= 0:
-            M[i, j] = _dot(S[i], r[j])
+            dtau[i, 2 * n + j] = _dot(S[i], r[j])
             i = parents[i]
 
 
-@njit(cache=True)
-def _accelerations(chain, tau, work):
-    """qdd = M^-1 (tau - S_i'F_i) from the bias forces F (qdd = 0) and the Cholesky factor of M, then
-    a_i += sum_{k <= i} S_k qdd_k and F_i += sum_{k >= i} I_k (that change of a_k)."""
-    parents, qdd, S, acc, F, L, inertia, change, force = chain[0], work[1], work[4], work[6], work[9], work[13], \
-        work[19], work[20], work[21]
-    n = len(tau)
+@njit(cache=True, inline="always")
+def _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force):
+    """qdd = M^-1 (tau - S_i'F_i), tau = us[k], from the bias forces F (qdd = 0) and the Cholesky factor
+    L of M, then a_i += sum_{k <= i} S_k qdd_k and F_i += sum_{k >= i} I_k (that change of a_k)."""
+    n = len(parents)
     for i in range(n):
-        qdd[i] = tau[i] - _dot(S[i], F[i])
-    _solve_by_cholesky(L, qdd)
+        qdd[i, 0] = us[k, i] - _dot(S[i], F[i])
+    _solve_by_cholesky(L, qdd, 0)
     for i in range(n):
         p = parents[i]
         for r in range(6):
-            change[i, r] = (0.0 if p < 0 else change[p, r]) + S[i, r] * qdd[i]
+            change[i, r] = (0.0 if p < 0 else change[p, r]) + S[i, r] * qdd[i, 0]
         _add_vector(acc[i], change[i])
         _times(inertia[i], change[i], force[i], False)
     for i in range(n - 1, -1, -1):
@@ -300,33 +289,28 @@ def _accelerations(chain, tau, work):
             _add_vector(force[parents[i]], force[i])
 
 
-@njit(cache=True)
-def rnea_partials(chain, q, v, tau, work):
-    """a = FD(q, v, tau) into work[1], the Cholesky factor of M into work[13] and dRNEA/d(q, v, qdd)
-    at (q, v, a) into work[12] (n, 3n): [dtau/dq, dtau/dv, M] (module docstring)."""
-    parents, base = chain[0], chain[6]
-    S, vel, acc, IC, BC, F, r, b, dtau = work[4], work[5], work[6], work[7], work[8], work[9], work[10], \
-        work[11], work[12]
-    u, psi, on_q, on_v = work[14], work[15], work[16], work[17]
-    n = len(q)
-    _world_kinematics(chain, q, v, work)
-    _composites(chain, work)
-    _mass_matrix(chain, work, dtau[:, 2 * n:])
-    _cholesky(dtau[:, 2 * n:], work[13])
-    _accelerations(chain, tau, work)
+@njit(cache=True, inline="always")
+def _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v):
+    """dRNEA/dq, dRNEA/dv at (q, v, a) into the columns ..2n of dtau (module docstring), from the
+    world kinematics, the composites and the accelerations' forces."""
+    n = len(parents)
     for j in range(n):
         p = parents[j]
-        u[:], psi[:] = 0.0, 0.0
+        for row in range(6):
+            u[row], psi[row] = 0.0, 0.0
         if p >= 0:
             _add_motion_cross(S[j], vel[p], 1.0, u)
             _add_motion_cross(vel[p], u, 1.0, psi)
-        _add_motion_cross(S[j], base if p < 0 else acc[p], 1.0, psi)
+            _add_motion_cross(S[j], acc[p], 1.0, psi)
+        else:
+            _add_motion_cross(S[j], base, 1.0, psi)
         for i in range(n):
             dtau[i, j], dtau[i, n + j] = 0.0, 0.0
             if i >= j and _descends(parents, i, j):
                 dtau[i, j] = _dot(b[i], u) - _dot(r[i], psi)
                 dtau[i, n + j] = -_dot(b[i], S[j]) - 2.0 * _dot(r[i], u)
-        on_q[:], on_v[:] = 0.0, 0.0  # S_j x* F_j - IC_j psi_j + BC_j u_j, and -(BC_j S_j + 2 IC_j u_j)
+        for row in range(6):  # S_j x* F_j - IC_j psi_j + BC_j u_j, and -(BC_j S_j + 2 IC_j u_j)
+            on_q[row], on_v[row] = 0.0, 0.0
         _add_force_cross(S[j], F[j], 1.0, on_q)
         for row in range(6):
             for c in range(6):
@@ -338,75 +322,89 @@ def rnea_partials(chain, q, v, tau, work):
             i = parents[i]
 
 
-@njit(cache=True)
-def _cholesky(M, L):
-    """L lower triangular with L L' = M, from M's lower triangle."""
-    n = len(M)
+@njit(cache=True, inline="always")
+def _cholesky(M, offset, L):
+    """L lower triangular with L L' = M, M the columns offset.. of ``M``, from its lower triangle."""
+    n = len(L)
     for c in range(n):
         for r in range(c, n):
-            total = M[r, c]
+            total = M[r, offset + c]
             for m in range(c):
                 total -= L[r, m] * L[c, m]
             L[r, c] = np.sqrt(total) if r == c else total / L[c, c]
 
 
-@njit(cache=True)
-def _solve_by_cholesky(L, x):
-    """x <- (L L')^-1 x: L y = x, then L' x = y."""
-    n = len(x)
+@njit(cache=True, inline="always")
+def _solve_by_cholesky(L, x, c):
+    """x[:, c] <- (L L')^-1 x[:, c]: L y = x, then L' x = y."""
+    n = len(L)
     for r in range(n):
         for m in range(r):
-            x[r] -= L[r, m] * x[m]
-        x[r] /= L[r, r]
+            x[r, c] -= L[r, m] * x[m, c]
+        x[r, c] /= L[r, r]
     for r in range(n - 1, -1, -1):
         for m in range(r + 1, n):
-            x[r] -= L[m, r] * x[m]
-        x[r] /= L[r, r]
+            x[r, c] -= L[m, r] * x[m, c]
+        x[r, c] /= L[r, r]
 
 
-@njit(cache=True)
-def _inverse_by_cholesky(L, out):
-    """out = (L L')^-1, column by column, its upper triangle mirrored."""
+@njit(cache=True, inline="always")
+def _inverse_by_cholesky(L, out, k):
+    """out[k] = (L L')^-1, column by column, its upper triangle mirrored."""
     n = len(L)
     for c in range(n):
-        out[:, c] = 0.0
-        out[c, c] = 1.0
-        _solve_by_cholesky(L, out[:, c])
+        for r in range(n):
+            out[k, r, c] = 0.0
+        out[k, c, c] = 1.0
+        _solve_by_cholesky(L, out[k], c)
     for r in range(n):
         for c in range(r):
-            out[r, c] = out[c, r]
+            out[k, r, c] = out[k, c, r]
 
 
 @njit(cache=True)
-def aba_derivatives(chain, q, v, tau, work, da_dq, da_dv, minv):
-    """da/dq, da/dv and da/dtau = M^-1 of the ABA at (q, v, tau) (module docstring), into the last
-    three (n, n) arrays; ``work`` from ``derivative_workspace(n)``."""
-    n = len(q)
-    rnea_partials(chain, q, v, tau, work)
-    dtau = work[12]
-    _inverse_by_cholesky(work[13], minv)
-    for r in range(n):
-        for c in range(n):
-            dq, dv = 0.0, 0.0
-            for m in range(n):
-                dq -= minv[r, m] * dtau[m, c]
-                dv -= minv[r, m] * dtau[m, n + c]
-            da_dq[r, c] = dq
-            da_dv[r, c] = dv
+def aba_derivatives(chain, xs, us, da_dq, da_dv, minv):
+    """da/dq, da/dv and da/dtau = M^-1 of the ABA at the knots (q, v) = xs[k], tau = us[k] (module
+    docstring), into da_dq, da_dv, minv (N, n, n). The work arrays, per joint (world frame): X, R, p,
+    I, IC, BC, S, v, a, F, r, b, the change of a and its force; RNEA's partials dtau (n, 3n), the
+    Cholesky factor L of M, qdd (n, 1), four 3 x 3 matrices, and u, psi, two more 6-vectors and h."""
+    parents, armature, base = chain[0], chain[5], chain[6]
+    n = len(parents)
+    X, Rw, pw, inertia, IC, BC = (np.empty((n, 6, 6)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 6, 6)),
+                                  np.empty((n, 6, 6)), np.empty((n, 6, 6)))
+    S, vel, acc, F, r, b, change, force = (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)),
+                                           np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)))
+    dtau, L, qdd, crosses = np.empty((n, 3 * n)), np.empty((n, n)), np.empty((n, 1)), np.empty((4, 3, 3))
+    u, psi, on_q, on_v, h = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    for k in range(len(us)):
+        _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, h, crosses)
+        _composites(parents, S, IC, BC, F, r, b)
+        _mass_matrix(parents, armature, S, r, dtau)
+        _cholesky(dtau, 2 * n, L)
+        _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force)
+        _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v)
+        _inverse_by_cholesky(L, minv, k)
+        for row in range(n):
+            for c in range(n):
+                dq, dv = 0.0, 0.0
+                for m in range(n):
+                    dq -= minv[k, row, m] * dtau[m, c]
+                    dv -= minv[k, row, m] * dtau[m, n + c]
+                da_dq[k, row, c] = dq
+                da_dv[k, row, c] = dv
 
 
 @njit(cache=True)
 def step_jacobians(chain, dt, xs, us, fx, fu):
     """fx (N, 2n, 2n) and fu (N, 2n, n) of the Euler step v+ = v + dt a, q+ = q + dt v+ at the
     knots xs[:N], us (``pinbal.dynamics``), into fx and fu; the same arithmetic as Pinocchio's path."""
-    n = us.shape[1]
-    work = derivative_workspace(n)
-    da_dq, da_dv, minv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-    for k in range(len(us)):
-        aba_derivatives(chain, xs[k, :n], xs[k, n:], us[k], work, da_dq, da_dv, minv)
+    count, n = us.shape
+    da_dq, da_dv, minv = np.empty((count, n, n)), np.empty((count, n, n)), np.empty((count, n, n))
+    aba_derivatives(chain, xs, us, da_dq, da_dv, minv)
+    for k in range(count):
         for r in range(n):
             for c in range(2 * n):
-                g = dt * (da_dq[r, c] if c < n else da_dv[r, c - n])  # dv+/dx
+                g = dt * (da_dq[k, r, c] if c < n else da_dv[k, r, c - n])  # dv+/dx
                 if c == n + r:
                     g += 1.0
                 fx[k, n + r, c] = g
@@ -415,6 +413,6 @@ def step_jacobians(chain, dt, xs, us, fx, fu):
                     h += 1.0
                 fx[k, r, c] = h
             for c in range(n):
-                g = dt * minv[r, c]
+                g = dt * minv[k, r, c]
                 fu[k, n + r, c] = g
                 fu[k, r, c] = dt * g

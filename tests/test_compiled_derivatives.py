@@ -10,7 +10,7 @@ from test_compiled_dynamics import branching_tree
 
 from pinbal.body import load_body
 from pinbal.compiled_chain import aba, compiled_chain, workspace
-from pinbal.compiled_derivatives import aba_derivatives, compiled_derivatives, derivative_workspace, largest_derivative_mismatch
+from pinbal.compiled_derivatives import aba_derivatives, compiled_derivatives, largest_derivative_mismatch
 from pinbal.dynamics import Dynamics
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
@@ -38,10 +38,10 @@ def test_compiled_derivatives_are_central_differences_of_the_compiled_aba(name):
     model = MODELS[name]()
     chain, n, rng = compiled_chain(model), model.nq, np.random.default_rng(5)
     work, qdd, h = workspace(n), np.empty(n), 1e-6
-    da_dq, da_dv, minv = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    da_dq, da_dv, minv = np.empty((1, n, n)), np.empty((1, n, n)), np.empty((1, n, n))
     for _ in range(10):
         z = np.concatenate((rng.uniform(-np.pi, np.pi, n), rng.normal(0.0, 3.0, n), rng.normal(0.0, 5.0, n)))
-        aba_derivatives(chain, z[:n], z[n:2 * n], z[2 * n:], derivative_workspace(n), da_dq, da_dv, minv)
+        aba_derivatives(chain, z[None, :2 * n], z[None, 2 * n:], da_dq, da_dv, minv)
         differences = np.empty((n, 3 * n))
         for j in range(3 * n):
             ends = []
@@ -51,7 +51,7 @@ def test_compiled_derivatives_are_central_differences_of_the_compiled_aba(name):
                 aba(chain, shifted[:n], shifted[n:2 * n], shifted[2 * n:], work, qdd)
                 ends.append(qdd.copy())
             differences[:, j] = (ends[0] - ends[1]) / (2.0 * h)
-        ours = np.hstack((da_dq, da_dv, minv))
+        ours = np.hstack((da_dq[0], da_dv[0], minv[0]))
         assert np.max(np.abs(ours - differences)) <= 1e-6 * (1.0 + np.max(np.abs(ours)))
 
 
