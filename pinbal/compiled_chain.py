@@ -251,14 +251,14 @@ def feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us):
 
 
 @njit(cache=True, inline="always")
-def euler_step(i, chain, dt, xs, us, offsets, work, qdd):
-    """xs_{i+1} = the Euler step v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+ from xs_i, less offsets_i."""
+def euler_step(i, chain, dt, xs, us, offsets, work, qdd, target):
+    """target_{i+1} = the Euler step v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+ from xs_i, less offsets_i."""
     n = len(qdd)
     aba(chain, xs[i, :n], xs[i, n:], us[i], work, qdd)
     for j in range(n):
         v_next = xs[i, n + j] + dt * qdd[j]
-        xs[i + 1, n + j] = v_next - offsets[i, n + j]
-        xs[i + 1, j] = xs[i, j] + dt * v_next - offsets[i, j]
+        target[i + 1, n + j] = v_next - offsets[i, n + j]
+        target[i + 1, j] = xs[i, j] + dt * v_next - offsets[i, j]
 
 
 @njit(cache=True)
@@ -271,4 +271,13 @@ def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, x
         xs[0, j] = x0[j]
     for i in range(len(u_ff)):
         feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
-        euler_step(i, chain, dt, xs, us, offsets, work, qdd)
+        euler_step(i, chain, dt, xs, us, offsets, work, qdd, xs)
+
+
+@njit(cache=True)
+def free_steps(chain, dt, xs, us, steps):
+    """steps_{i+1} = the Euler step from xs_i with us_i at every knot (the rollout's, no offsets: x - 0.0 = x)."""
+    n = us.shape[1]
+    work, qdd, zero = workspace(n), np.empty(n), np.zeros((len(us), 2 * n))
+    for i in range(len(us)):
+        euler_step(i, chain, dt, xs, us, zero, work, qdd, steps)

@@ -259,5 +259,5 @@ def constrained_rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, 
             feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
             if not _feasible_into(arrays, xs[i], us[i], lower, upper, linear, C, d):
                 return i
-        euler_step(i, arrays[0], dt, xs, us, offsets, work, qdd)
+        euler_step(i, arrays[0], dt, xs, us, offsets, work, qdd, xs)
     return -1

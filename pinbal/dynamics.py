@@ -14,7 +14,7 @@ The plan's model has no joint stops: the optimizer keeps the joint bounds as con
 the inelastic stops of ``pinbal.joint_stops``: v+ = P(q, v_f) where the free step would pass a
 limit, and it reports the stops' impulses.
 
-``rollout`` runs the plan's model compiled (``pinbal.compiled_chain``), for bodies whose compiled ABA
+``rollout`` and ``steps`` run the plan's model compiled (``pinbal.compiled_chain``), for bodies whose compiled ABA
 agrees with Pinocchio's (``compiled`` is then True); ``jacobians`` runs compiled, every knot in one
 call, for bodies whose compiled derivatives agree with Pinocchio's too.
 """
@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.body import Body
-from pinbal.compiled_chain import closed_loop_rollout, compiled_chain
+from pinbal.compiled_chain import closed_loop_rollout, compiled_chain, free_steps
 from pinbal.compiled_derivatives import compiled_derivatives, step_jacobians
 from pinbal.joint_stops import JointStops
 from pinbal.settings import TIME_STEP
@@ -67,6 +67,15 @@ class Dynamics:
         as_floats = [np.ascontiguousarray(a, dtype=float) for a in (x0, u_ff, K, xs_ref, offsets, lower, upper)]
         closed_loop_rollout(self._chain, self.dt, *as_floats, xs, us)
         return xs, us
+
+    def steps(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        """Compiled (``compiled`` bodies only): f(x_i, u_i) (N, 2n) at every knot xs[:N], us, the Euler
+        step of ``rollout`` (the compiled ABA: equal to ``step``'s to rounding, not bitwise)."""
+        count = len(us)
+        steps = np.empty((count + 1, 2 * self.n))
+        free_steps(self._chain, self.dt, np.ascontiguousarray(xs[:count], dtype=float),
+                   np.ascontiguousarray(us, dtype=float), steps)
+        return steps[1:]
 
     def physical_step(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One step stopped at the joint limits, and the stops' impulses (n,; N m s, zero where

@@ -51,7 +51,8 @@ A problem may supply the rollout compiled: ``closed_loop_rollout(u_ff, K, xs_ref
 (xs, us), from x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)) to the box (and, for a problem with
 general control constraints, projected onto them as ``_feasible`` does) and x_{i+1} = f(x_i, u_i) -
 offsets_i (all arguments arrays); the rollouts and trials then take one call instead of a step()
-call per knot.
+call per knot. Likewise ``steps(xs, us)`` -> f(x_i, u_i) (N, nx) at every knot xs[:N], us: the
+gaps of a multiple-shooting start in one call instead of a step() call per knot.
 
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve (or a knot's QP with general
@@ -188,8 +189,9 @@ def _start(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray, np.n
     xs[0] = problem.x0
     constraint = getattr(problem, "control_constraint", None)
     us = np.array([_feasible(problem, constraint, x, u) for x, u in zip(xs[:-1], us)])
-    gaps = np.array([problem.step(x, u) for x, u in zip(xs[:-1], us)]) - xs[1:]
-    return xs, us, gaps
+    steps = getattr(problem, "steps", None)
+    landed = steps(xs[:-1], us) if steps is not None else np.array([problem.step(x, u) for x, u in zip(xs[:-1], us)])
+    return xs, us, landed - xs[1:]
 
 
 class _NotPositiveDefinite(Exception):
