@@ -198,123 +198,136 @@ class _NotPositiveDefinite(Exception):
     pass
 
 
-@njit(cache=True)
-def _add_transposed_product(base, a, b, out):
-    """out = base + a' b, for a vector or matrix b (the Q terms of one knot)."""
-    rows, inner = a.shape[1], a.shape[0]
-    if b.ndim == 1:
-        for r in range(rows):
-            s = base[r]
-            for c in range(inner):
-                s += a[c, r] * b[c]
-            out[r] = s
-        return
-    for r in range(rows):
+@njit(cache=True, inline="always")
+def _add_transposed_product(base, a, b, out, i):
+    """out = base[i] + a[i]' b, matrices (the Q terms of knot i)."""
+    for r in range(a.shape[2]):
         for col in range(b.shape[1]):
-            s = base[r, col]
-            for c in range(inner):
-                s += a[c, r] * b[c, col]
+            s = base[i, r, col]
+            for c in range(a.shape[1]):
+                s += a[i, c, r] * b[c, col]
             out[r, col] = s
 
 
-@njit(cache=True)
-def _value_update(qx, qu, qxx, quu, qux, k, K, vx, vxx, dv, quu_k_qu, quu_K_qux):
-    """Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K (symmetrised), into vx
-    and vxx; adds (k'Qu, k'Quu k) to dv. quu_k_qu, quu_K_qux: work arrays."""
+@njit(cache=True, inline="always")
+def _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux):
+    """Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K (symmetrised), k = k[i] and
+    K = K[i], into Vx[i] and Vxx[i]; adds (k'Qu, k'Quu k) to dv. quu_k_qu, quu_K_qux: work arrays."""
     nx, nu = len(qx), len(qu)
     for a in range(nu):
         s = 0.0
         for b in range(nu):
-            s += quu[a, b] * k[b]
-        dv[0] += k[a] * qu[a]
-        dv[1] += k[a] * s
+            s += quu[a, b] * k[i, b]
+        dv[0] += k[i, a] * qu[a]
+        dv[1] += k[i, a] * s
         quu_k_qu[a] = s + qu[a]
         for b in range(nx):
             s = qux[a, b]
             for c in range(nu):
-                s += quu[a, c] * K[c, b]
+                s += quu[a, c] * K[i, c, b]
             quu_K_qux[a, b] = s
     for a in range(nx):
         s = qx[a]
         for c in range(nu):
-            s += K[c, a] * quu_k_qu[c] + qux[c, a] * k[c]
-        vx[a] = s
+            s += K[i, c, a] * quu_k_qu[c] + qux[c, a] * k[i, c]
+        Vx[i, a] = s
         for b in range(nx):
             s = qxx[a, b]
             for c in range(nu):
-                s += K[c, a] * quu_K_qux[c, b] + qux[c, a] * K[c, b]
-            vxx[a, b] = s
+                s += K[i, c, a] * quu_K_qux[c, b] + qux[c, a] * K[i, c, b]
+            Vxx[i, a, b] = s
     for a in range(nx):
         for b in range(a):
-            s = 0.5 * (vxx[a, b] + vxx[b, a])
-            vxx[a, b] = s
-            vxx[b, a] = s
+            s = 0.5 * (Vxx[i, a, b] + Vxx[i, b, a])
+            Vxx[i, a, b] = s
+            Vxx[i, b, a] = s
 
 
-@njit(cache=True)
-def _knot_q_terms(fx, fu, lx, lu, lxx, luu, lux, gap, vx, vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux):
-    """The Q terms of one knot (the module docstring) from the next knot's vx, vxx: Vx' = vx +
-    vxx d into vx_next, vxx [fx fu] into vf_x, vf_u (work arrays), then qx, qu, qxx, quu, qux."""
-    nx, nu = len(lx), len(lu)
+@njit(cache=True, inline="always")
+def _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux):
+    """The Q terms of knot i (the module docstring) from the next knot's Vx, Vxx: Vx' = Vx + Vxx d
+    into vx_next, Vxx [fx fu] into vf_x, vf_u (work arrays), then qx, qu, qxx, quu, qux."""
+    nx, nu = lx.shape[1], lu.shape[1]
     for a in range(nx):
-        s = vx[a]
+        s = Vx[i + 1, a]
         for b in range(nx):
-            s += vxx[a, b] * gap[b]
+            s += Vxx[i + 1, a, b] * gaps[i, b]
         vx_next[a] = s
         for b in range(nx):
             s = 0.0
             for c in range(nx):
-                s += vxx[a, c] * fx[c, b]
+                s += Vxx[i + 1, a, c] * fx[i, c, b]
             vf_x[a, b] = s
         for b in range(nu):
             s = 0.0
             for c in range(nx):
-                s += vxx[a, c] * fu[c, b]
+                s += Vxx[i + 1, a, c] * fu[i, c, b]
             vf_u[a, b] = s
-    _add_transposed_product(lx, fx, vx_next, qx)  # Qx = lx + fx' Vx'
-    _add_transposed_product(lxx, fx, vf_x, qxx)  # Qxx = lxx + fx' Vxx fx
-    _add_transposed_product(lu, fu, vx_next, qu)  # Qu = lu + fu' Vx'
-    _add_transposed_product(luu, fu, vf_u, quu)  # Quu = luu + fu' Vxx fu
-    _add_transposed_product(lux, fu, vf_x, qux)  # Qux = lux + fu' Vxx fx
+    for r in range(nx):  # Qx = lx + fx' Vx'
+        s = lx[i, r]
+        for c in range(nx):
+            s += fx[i, c, r] * vx_next[c]
+        qx[r] = s
+    _add_transposed_product(lxx, fx, vf_x, qxx, i)  # Qxx = lxx + fx' Vxx fx
+    for r in range(nu):  # Qu = lu + fu' Vx'
+        s = lu[i, r]
+        for c in range(nx):
+            s += fu[i, c, r] * vx_next[c]
+        qu[r] = s
+    _add_transposed_product(luu, fu, vf_u, quu, i)  # Quu = luu + fu' Vxx fu
+    _add_transposed_product(lux, fu, vf_x, qux, i)  # Qux = lux + fu' Vxx fx
 
 
-@njit(cache=True)
-def _feedback_gain(clamped, gains, quu_reg, qux, K):
-    """K = -Quu_ff^-1 Qux_f on the free rows, zero on the clamped ones, into K (Quu_ff: the free
-    block of quu_reg = Quu + mu I); ``gains`` holds (Quu + mu I)^-1 [Qu Qux], the all-free case."""
+@njit(cache=True, inline="always")
+def _feedback_gain(clamped, gains, quu_reg, qux, K, i):
+    """K[i] = -Quu_ff^-1 Qux_f on the free rows, zero on the clamped ones (Quu_ff: the free block of
+    quu_reg = Quu + mu I); ``gains`` holds (Quu + mu I)^-1 [Qu Qux], the all-free case."""
     nu, nx = qux.shape
-    free = np.flatnonzero(~clamped)
-    m = len(free)
-    if m == nu:
-        K[:] = -gains[:, 1:]
-        return
-    K[:] = 0.0
-    if m > 0:
-        free_factor, rhs = np.empty((m, m)), np.empty((m, nx))
-        for a in range(m):
-            rhs[a] = qux[free[a]]
-        cholesky(quu_reg, free, free_factor)
-        cholesky_solve(free_factor, rhs)
-        for a in range(m):
-            K[free[a]] = -rhs[a]
+    free = 0
+    for a in range(nu):
+        if not clamped[a]:
+            free += 1
+    for a in range(nu):
+        for b in range(nx):
+            K[i, a, b] = -gains[a, 1 + b] if free == nu else 0.0
+    if 0 < free < nu:
+        _free_rows_gain(clamped, quu_reg, qux, K[i])
 
 
 @njit(cache=True)
-def _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, q_terms, quu_reg, gains, work):
-    """Knot i's Q terms q_terms = (qx, qu, qxx, quu, qux) from V_{i+1}, quu_reg = Quu + mu I and
-    gains = (Quu + mu I)^-1 [Qu Qux] (the all-free step and gain); False when Quu + mu I has no
-    Cholesky factor. work: (vx_next, vf_x, vf_u, factor, arange(nu))."""
-    qx, qu, qxx, quu, qux = q_terms
-    vx_next, vf_x, vf_u, factor, all_rows = work
-    _knot_q_terms(fx[i], fu[i], lx[i], lu[i], lxx[i], luu[i], lux[i], gaps[i], Vx[i + 1], Vxx[i + 1],
-                  vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
-    quu_reg[:] = quu
-    for a in range(len(qu)):
+def _free_rows_gain(clamped, quu_reg, qux, K):
+    """K_f = -Quu_ff^-1 Qux_f on the free rows (some rows clamped), into K."""
+    free = np.flatnonzero(~clamped)
+    m, nx = len(free), qux.shape[1]
+    free_factor, rhs = np.empty((m, m)), np.empty((m, nx))
+    for a in range(m):
+        for b in range(nx):
+            rhs[a, b] = qux[free[a], b]
+    cholesky(quu_reg, free, free_factor)
+    cholesky_solve(free_factor, rhs)
+    for a in range(m):
+        for b in range(nx):
+            K[free[a], b] = -rhs[a, b]
+
+
+@njit(cache=True, inline="always")
+def _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qxx, quu, qux, quu_reg, gains,
+                 vx_next, vf_x, vf_u, factor, all_rows):
+    """Knot i's Q terms qx, qu, qxx, quu, qux from V_{i+1}, quu_reg = Quu + mu I and gains =
+    (Quu + mu I)^-1 [Qu Qux] (the all-free step and gain); False when Quu + mu I has no Cholesky
+    factor. vx_next, vf_x, vf_u, factor: work arrays, all_rows = arange(nu)."""
+    _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
+    nu = len(qu)
+    for a in range(nu):
+        for b in range(nu):
+            quu_reg[a, b] = quu[a, b]
         quu_reg[a, a] += mu
     if not cholesky(quu_reg, all_rows, factor):
         return False
-    gains[:, 0] = qu
-    gains[:, 1:] = qux
+    for a in range(nu):
+        gains[a, 0] = qu[a]
+        for b in range(qux.shape[1]):
+            gains[a, 1 + b] = qux[a, b]
     cholesky_solve(factor, gains)
     return True
 
@@ -334,33 +347,34 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
     resumes here with ``fixed``, k[start] set to its solution and ``fixed_clamped`` its clamped rows.
     """
     nx, nu = lx.shape[1], lu.shape[1]
-    work = (np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), np.empty((nu, nu)), np.arange(nu))
+    vx_next, vf_x, vf_u, factor, all_rows = np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), \
+        np.empty((nu, nu)), np.arange(nu)
     qx, qxx, quu, qux = np.empty(nx), np.empty((nx, nx)), np.empty((nu, nu)), np.empty((nu, nx))
     gains = np.empty((nu, nx + 1))
     quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
     side, z = np.empty(nu, dtype=np.int64), np.empty(nu)
     clamped = np.empty(nu, dtype=np.bool_)
     for i in range(start, -1, -1):
-        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, (qx, qu, qxx, quu, qux), quu_reg,
-                            gains, work):
+        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qxx, quu, qux, quu_reg,
+                            gains, vx_next, vf_x, vf_u, factor, all_rows):
             return _NOT_POSITIVE_DEFINITE
-        if fixed and i == start:
-            clamped[:] = fixed_clamped
-        else:
-            inside = True
-            for a in range(nu):
+        inside = True
+        for a in range(nu):
+            if not (fixed and i == start):
                 k[i, a] = -gains[a, 0]
                 inside = inside and k[i, a] >= lower[i, a] and k[i, a] <= upper[i, a]
                 side[a] = 1 if k[i, a] > upper[i, a] else (-1 if k[i, a] < lower[i, a] else 0)
-            if inside:
-                clamped[:] = False
-            elif kkt_point(quu_reg, qu, side, lower[i], upper[i], k[i], z) or \
-                    kkt_by_enumeration(quu_reg, qu, lower[i], upper[i], k[i], z, side):
-                clamped[:] = side != 0
-            else:
-                return i
-        _feedback_gain(clamped, gains, quu_reg, qux, K[i])
-        _value_update(qx, qu, qxx, quu, qux, k[i], K[i], Vx[i], Vxx[i], dv, quu_k_qu, quu_K_qux)
+        if fixed and i == start:
+            for a in range(nu):
+                clamped[a] = fixed_clamped[a]
+        elif not inside and not (kkt_point(quu_reg, qu, side, lower[i], upper[i], k[i], z) or
+                                 kkt_by_enumeration(quu_reg, qu, lower[i], upper[i], k[i], z, side)):
+            return i
+        else:
+            for a in range(nu):
+                clamped[a] = False if inside else side[a] != 0
+        _feedback_gain(clamped, gains, quu_reg, qux, K, i)
+        _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux)
     return _DONE
 
 
@@ -402,12 +416,13 @@ def _general_knots(start, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, row
     I)^-1 Qux. Returns _DONE, _NOT_POSITIVE_DEFINITE, or the first knot whose step leaves them,
     its Q terms in quu_reg (= Quu + mu I), qx, qu, qxx, quu, qux for the caller's QP."""
     nx, nu = lx.shape[1], lu.shape[1]
-    work = (np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), np.empty((nu, nu)), np.arange(nu))
+    vx_next, vf_x, vf_u, factor, all_rows = np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), \
+        np.empty((nu, nu)), np.arange(nu)
     gains = np.empty((nu, nx + 1))
     quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
     for i in range(start, -1, -1):
-        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, (qx, qu, qxx, quu, qux), quu_reg,
-                            gains, work):
+        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qxx, quu, qux, quu_reg,
+                            gains, vx_next, vf_x, vf_u, factor, all_rows):
             return _NOT_POSITIVE_DEFINITE
         feasible = True
         for a in range(nu):
@@ -420,8 +435,10 @@ def _general_knots(start, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, row
             feasible = feasible and s <= slack[i, r]
         if not feasible:
             return i
-        K[i] = -gains[:, 1:]
-        _value_update(qx, qu, qxx, quu, qux, k[i], K[i], Vx[i], Vxx[i], dv, quu_k_qu, quu_K_qux)
+        for a in range(nu):
+            for b in range(nx):
+                K[i, a, b] = -gains[a, 1 + b]
+        _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux)
     return _DONE
 
 
@@ -458,7 +475,7 @@ def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np
             active_rows = np.vstack((np.eye(nu)[clamped], rows[knot][qp.active]))
             active_rows_x = np.vstack((np.zeros((len(clamped), nx)), Cx[knot][qp.active]))
             k[knot], K[knot] = qp.k, constrained_gain(quu_reg, qux, active_rows, active_rows_x)
-            _value_update(qx, qu, qxx, quu, qux, k[knot], K[knot], Vx[knot], Vxx[knot], dv, work_u, work_ux)
+            _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, knot, dv, work_u, work_ux)
             knot -= 1
     return k, K, Vx, Vxx, dv[0], dv[1]
 

@@ -45,7 +45,7 @@ class BoxQPSolution:
     clamped: np.ndarray  # bool mask: the rows held at a bound
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky(a, rows, factor):
     """Lower Cholesky factor L of the principal block a[rows, rows] (its lower triangle read) into
     factor[:m, :m], m = len(rows). False when a pivot is not positive; as LAPACK's potf2 in
@@ -65,7 +65,7 @@ def cholesky(a, rows, factor):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky_solve(factor, b):
     """Solve L L' X = b in place, L = factor[:m, :m], b (m, c)."""
     m, c = b.shape
