@@ -120,11 +120,11 @@ def _motion_transform(rotation, translation, axis, angle, X):
 
 
 @njit(cache=True, inline="always")
-def _cross(a, b, out):
-    """out = a x b (3-vectors)."""
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
+def _cross(a, ao, b, bo, out, oo):
+    """out[oo:oo + 3] = a[ao:ao + 3] x b[bo:bo + 3]."""
+    out[oo] = a[ao + 1] * b[bo + 2] - a[ao + 2] * b[bo + 1]
+    out[oo + 1] = a[ao + 2] * b[bo] - a[ao] * b[bo + 2]
+    out[oo + 2] = a[ao] * b[bo + 1] - a[ao + 1] * b[bo]
 
 
 @njit(cache=True, inline="always")
@@ -155,11 +155,9 @@ def _add_congruence(X, Ia, out, work):
 
 
 @njit(cache=True, inline="always")
-def _root_to_tips(chain, q, v, work):
+def _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch):
     """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring)."""
     parents, rotations, translations, axes, inertias = chain[0], chain[1], chain[2], chain[3], chain[4]
-    X, vel, bias, IA, pA, h = work[0], work[1], work[2], work[3], work[4], work[10]
-    w, t = work[13][:3], work[13][3:]
     for i in range(len(q)):
         _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
         if parents[i] < 0:
@@ -167,28 +165,26 @@ def _root_to_tips(chain, q, v, work):
                 vel[i, m] = 0.0
         else:
             _times(X[i], vel[parents[i]], vel[i], False)
-        for m in range(3):
-            w[m] = axes[i, m] * v[i]
-            vel[i, 3 + m] += w[m]
-        _cross(vel[i, :3], w, bias[i, :3])  # c = v x (0, w) = (v_lin x w, v_ang x w)
-        _cross(vel[i, 3:], w, bias[i, 3:])
+        for m in range(3):  # w = scratch[:3]
+            scratch[m] = axes[i, m] * v[i]
+            vel[i, 3 + m] += scratch[m]
+        _cross(vel[i], 0, scratch, 0, bias[i], 0)  # c = v x (0, w) = (v_lin x w, v_ang x w)
+        _cross(vel[i], 3, scratch, 0, bias[i], 3)
         for r in range(6):
             for c in range(6):
                 IA[i, r, c] = inertias[i, r, c]
         _times(inertias[i], vel[i], h, False)
-        _cross(vel[i, 3:], h[:3], pA[i, :3])  # v x* h = (v_ang x h_lin, v_ang x h_ang + v_lin x h_lin)
-        _cross(vel[i, 3:], h[3:], pA[i, 3:])
-        _cross(vel[i, :3], h[:3], t)
+        _cross(vel[i], 3, h, 0, pA[i], 0)  # v x* h = (v_ang x h_lin, v_ang x h_ang + v_lin x h_lin)
+        _cross(vel[i], 3, h, 3, pA[i], 3)
+        _cross(vel[i], 0, h, 0, scratch, 3)  # t = scratch[3:]
         for m in range(3):
-            pA[i, 3 + m] += t[m]
+            pA[i, 3 + m] += scratch[3 + m]
 
 
 @njit(cache=True, inline="always")
-def _tips_to_root(chain, tau, work):
-    """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring)."""
+def _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square):
+    """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring); h, square: scratch."""
     parents, axes, armature = chain[0], chain[3], chain[5]
-    X, bias, IA, pA, U, D, u, Ia, pa = work[0], work[2], work[3], work[4], work[5], work[6], work[7], \
-        work[9], work[11]
     for i in range(len(tau) - 1, -1, -1):
         a = axes[i]
         for r in range(6):
@@ -204,21 +200,31 @@ def _tips_to_root(chain, tau, work):
         _times(Ia, bias[i], pa, False)
         for r in range(6):
             pa[r] += pA[i, r] + U[i, r] * (u[i] / D[i])
-        _add_congruence(X[i], Ia, IA[p], work[12])
-        _times(X[i], pa, work[10], True)
+        _add_congruence(X[i], Ia, IA[p], square)
+        _times(X[i], pa, h, True)
         for r in range(6):
-            pA[p, r] += work[10][r]
+            pA[p, r] += h[r]
 
 
 @njit(cache=True, inline="always")
 def aba(chain, q, v, tau, work, qdd):
     """qdd = ABA(q, v, tau) into qdd (the module docstring); ``work`` from ``workspace(n)``."""
+    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = work
+    _articulated(chain, q, v, tau, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch)
+
+
+@njit(cache=True, inline="always")
+def _articulated(chain, q, v, tau, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch):
+    """``aba`` on the arrays of ``workspace(n)`` unpacked: a kernel's loop over knots unpacks them
+    once (a tuple unpacked at every knot costs numba reference counts there)."""
     parents, axes, base = chain[0], chain[3], chain[6]
-    X, bias, U, D, u, acc = work[0], work[2], work[5], work[6], work[7], work[8]
-    _root_to_tips(chain, q, v, work)
-    _tips_to_root(chain, tau, work)
+    _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch)
+    _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square)
     for i in range(len(q)):
-        _times(X[i], base if parents[i] < 0 else acc[parents[i]], acc[i], False)
+        if parents[i] < 0:
+            _times(X[i], base, acc[i], False)
+        else:
+            _times(X[i], acc[parents[i]], acc[i], False)
         s = 0.0
         for r in range(6):
             acc[i, r] += bias[i, r]
@@ -251,10 +257,13 @@ def feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us):
 
 
 @njit(cache=True, inline="always")
-def euler_step(i, chain, dt, xs, us, offsets, work, qdd, target):
-    """target_{i+1} = the Euler step v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+ from xs_i, less offsets_i."""
+def euler_step(i, chain, dt, xs, us, offsets, target, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
+               scratch):
+    """target_{i+1} = the Euler step v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+ from xs_i, less offsets_i
+    (on the arrays of ``workspace`` unpacked, as ``_articulated``)."""
     n = len(qdd)
-    aba(chain, xs[i, :n], xs[i, n:], us[i], work, qdd)
+    _articulated(chain, xs[i, :n], xs[i, n:], us[i], qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
+                 scratch)
     for j in range(n):
         v_next = xs[i, n + j] + dt * qdd[j]
         target[i + 1, n + j] = v_next - offsets[i, n + j]
@@ -266,18 +275,22 @@ def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, x
     """From xs_0 = x0: us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper), then the Euler step
     v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+, less offsets_i, into xs_{i+1}."""
     n = len(lower)
-    work, qdd, dx = workspace(n), np.empty(n), np.empty(2 * n)
+    qdd, dx = np.empty(n), np.empty(2 * n)
+    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = workspace(n)
     for j in range(2 * n):
         xs[0, j] = x0[j]
     for i in range(len(u_ff)):
         feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
-        euler_step(i, chain, dt, xs, us, offsets, work, qdd, xs)
+        euler_step(i, chain, dt, xs, us, offsets, xs, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
+                   scratch)
 
 
 @njit(cache=True)
 def free_steps(chain, dt, xs, us, steps):
     """steps_{i+1} = the Euler step from xs_i with us_i at every knot (the rollout's, no offsets: x - 0.0 = x)."""
     n = us.shape[1]
-    work, qdd, zero = workspace(n), np.empty(n), np.zeros((len(us), 2 * n))
+    qdd, zero = np.empty(n), np.zeros((len(us), 2 * n))
+    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = workspace(n)
     for i in range(len(us)):
-        euler_step(i, chain, dt, xs, us, zero, work, qdd, steps)
+        euler_step(i, chain, dt, xs, us, zero, steps, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
+                   scratch)

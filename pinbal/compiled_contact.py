@@ -250,7 +250,8 @@ def constrained_rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, 
     (``_feasible_into``), from knot ``start`` (xs[start] set, and us[start] too when ``given``): -1 when
     done, else the first knot whose projection is undecided (its clipped control in us), for the caller."""
     n, m = len(lower), len(arrays[3])
-    work, qdd, dx, linear = workspace(n), np.empty(n), np.empty(2 * n), _workspaces(n)[1]
+    qdd, dx, linear = np.empty(n), np.empty(2 * n), _workspaces(n)[1]
+    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = workspace(n)
     C, d = np.empty((m, n)), np.empty(m)
     if start == 0:
         xs[0] = x0
@@ -259,5 +260,6 @@ def constrained_rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, 
             feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
             if not _feasible_into(arrays, xs[i], us[i], lower, upper, linear, C, d):
                 return i
-        euler_step(i, arrays[0], dt, xs, us, offsets, work, qdd, xs)
+        euler_step(i, arrays[0], dt, xs, us, offsets, xs, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
+                   scratch)
     return -1
