@@ -188,7 +188,8 @@ def _start(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray, np.n
     xs = np.array(guess.xs, dtype=float)
     xs[0] = problem.x0
     constraint = getattr(problem, "control_constraint", None)
-    us = np.array([_feasible(problem, constraint, x, u) for x, u in zip(xs[:-1], us)])
+    if constraint is not None:
+        us = np.array([_feasible(problem, constraint, x, u) for x, u in zip(xs[:-1], us)])
     steps = getattr(problem, "steps", None)
     landed = steps(xs[:-1], us) if steps is not None else np.array([problem.step(x, u) for x, u in zip(xs[:-1], us)])
     return xs, us, landed - xs[1:]
