@@ -211,6 +211,16 @@ def _add_transposed_product(base, a, b, out, i):
 
 
 @njit(cache=True, inline="always")
+def _add_transposed_times_vector(base, a, b, out, i):
+    """out = base[i] + a[i]' b for a vector b (numba's inlining types both branches of an ndim test)."""
+    for r in range(a.shape[2]):
+        s = base[i, r]
+        for c in range(a.shape[1]):
+            s += a[i, c, r] * b[c]
+        out[r] = s
+
+
+@njit(cache=True, inline="always")
 def _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux):
     """Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K (symmetrised), k = k[i] and
     K = K[i], into Vx[i] and Vxx[i]; adds (k'Qu, k'Quu k) to dv. quu_k_qu, quu_K_qux: work arrays."""
@@ -264,17 +274,9 @@ def _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x
             for c in range(nx):
                 s += Vxx[i + 1, a, c] * fu[i, c, b]
             vf_u[a, b] = s
-    for r in range(nx):  # Qx = lx + fx' Vx'
-        s = lx[i, r]
-        for c in range(nx):
-            s += fx[i, c, r] * vx_next[c]
-        qx[r] = s
+    _add_transposed_times_vector(lx, fx, vx_next, qx, i)  # Qx = lx + fx' Vx'
     _add_transposed_product(lxx, fx, vf_x, qxx, i)  # Qxx = lxx + fx' Vxx fx
-    for r in range(nu):  # Qu = lu + fu' Vx'
-        s = lu[i, r]
-        for c in range(nx):
-            s += fu[i, c, r] * vx_next[c]
-        qu[r] = s
+    _add_transposed_times_vector(lu, fu, vx_next, qu, i)  # Qu = lu + fu' Vx'
     _add_transposed_product(luu, fu, vf_u, quu, i)  # Quu = luu + fu' Vxx fu
     _add_transposed_product(lux, fu, vf_x, qux, i)  # Qux = lux + fu' Vxx fx
 
