@@ -31,7 +31,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from pinbal.solvers.boxddp import Derivatives, Guess, Problem, Solution, solve
+from pinbal.solvers.batch import lockstep
+from pinbal.solvers.boxddp import Derivatives, Guess, Problem, Solution, _closed_loop, iterate
 
 PENALTY_START = 10.0
 PENALTY_FACTOR = 10.0
@@ -66,31 +67,104 @@ class _Augmented:
         if hasattr(problem, "closed_loop_rollout"):  # the compiled rollouts (``boxddp``), of the same dynamics
             self.closed_loop_rollout = problem.closed_loop_rollout
 
-    def _shifted(self, xs, us):
-        c = self.problem.constraints(xs, us)
-        return np.where(np.isfinite(c), self.multipliers + self.penalty * c, -np.inf)
-
     def cost(self, xs, us) -> float:
-        shifted = np.maximum(self._shifted(xs, us), 0.0)
-        term = (np.sum(shifted**2) - np.sum(self.multipliers**2)) / (2.0 * self.penalty)
-        return self.problem.cost(xs, us) + float(term)
+        return _augmented_costs([self], xs[None], us[None])[0]
 
     def derivatives(self, xs, us) -> Derivatives:
-        d = self.problem.derivatives(xs, us)
-        shifted = self._shifted(xs, us)
-        mu, active = np.maximum(shifted, 0.0), self.penalty * (shifted > 0.0)
-        cx, cu = self.problem.constraint_jacobians(xs, us)
-        grad_x = np.einsum("kmx,km->kx", cx, mu)
-        hess_x = np.einsum("kmx,km,kmy->kxy", cx, active, cx)
-        lx, lxx, lu, luu, lux = d.lx + grad_x[:-1], d.lxx + hess_x[:-1], d.lu, d.luu, d.lux
-        if cu is not None:
-            lu = lu + np.einsum("kmu,km->ku", cu, mu[:-1])
-            luu = luu + np.einsum("kmu,km,kmv->kuv", cu, active[:-1], cu)
-            cross = np.einsum("kmu,km,kmx->kux", cu, active[:-1], cx[:-1])
-            lux = cross if lux is None else lux + cross
-        return Derivatives(fx=d.fx, fu=d.fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=lux,
-                           terminal_lx=d.terminal_lx + grad_x[-1], terminal_lxx=d.terminal_lxx + hess_x[-1],
-                           control_constraints=d.control_constraints)
+        return _augmented_derivatives([self], xs[None], us[None])[0]
+
+
+def _stacked(problem: Problem, name: str, xs: np.ndarray, us: np.ndarray):
+    """The problem's ``name`` (cost, constraints, constraint_jacobians or derivatives) at stacked
+    trajectories xs (B, N+1, nx), us (B, N, nu): by its hook ``batch_<name>`` if it has one (the
+    results stacked alike: costs (B,), c (B, N+1, m), Derivatives with every field (B, ...)), else
+    by one call a member, stacked."""
+    batched = getattr(problem, f"batch_{name}", None)
+    if batched is not None:
+        return batched(xs, us)
+    return _stack([getattr(problem, name)(x, u) for x, u in zip(xs, us)])
+
+
+def _stack(values: list):
+    """Stack per-member values alike: arrays, floats, None, tuples and Derivatives field by field."""
+    first = values[0]
+    if first is None:
+        return None
+    if isinstance(first, Derivatives):
+        return Derivatives(**{f.name: _stack([getattr(v, f.name) for v in values]) for f in fields(Derivatives)})
+    if isinstance(first, tuple):
+        return tuple(_stack(list(parts)) for parts in zip(*values))
+    return np.stack(values)
+
+
+def _member(value, b: int):
+    """Member b of a value stacked as ``_stack`` stacks them."""
+    if value is None:
+        return None
+    if isinstance(value, Derivatives):
+        return Derivatives(**{f.name: _member(getattr(value, f.name), b) for f in fields(Derivatives)})
+    if isinstance(value, tuple):
+        return tuple(_member(part, b) for part in value)
+    return value[b]
+
+
+def _weights(members: list[_Augmented]) -> tuple[np.ndarray, np.ndarray]:
+    """The members' multipliers (B, N+1, m) and penalties (B, 1, 1)."""
+    return np.stack([m.multipliers for m in members]), np.array([m.penalty for m in members])[:, None, None]
+
+
+def _shifted(problem: Problem, multipliers, penalty, xs, us):
+    """lambda + rho c of the stacked members, -inf where a knot has no constraint."""
+    c = _stacked(problem, "constraints", xs, us)
+    return np.where(np.isfinite(c), multipliers + penalty * c, -np.inf)
+
+
+def _augmented_costs(members: list[_Augmented], xs: np.ndarray, us: np.ndarray) -> list[float]:
+    """J_rho of members of one problem at their stacked trajectories (B, N+1, nx), (B, N, nu)."""
+    problem = members[0].problem
+    multipliers, penalty = _weights(members)
+    shifted = np.maximum(_shifted(problem, multipliers, penalty, xs, us), 0.0)
+    term = (np.sum(shifted**2, axis=(1, 2)) - np.sum(multipliers**2, axis=(1, 2))) / (2.0 * penalty[:, 0, 0])
+    return [float(cost) + float(t) for cost, t in zip(_stacked(problem, "cost", xs, us), term)]
+
+
+def _augmented_derivatives(members: list[_Augmented], xs: np.ndarray, us: np.ndarray) -> list[Derivatives]:
+    """The Derivatives of J_rho (module docstring) of members of one problem, at their stacked
+    trajectories, vectorised over the members."""
+    problem = members[0].problem
+    d = _stacked(problem, "derivatives", xs, us)
+    multipliers, penalty = _weights(members)
+    shifted = _shifted(problem, multipliers, penalty, xs, us)
+    mu, active = np.maximum(shifted, 0.0), penalty * (shifted > 0.0)
+    cx, cu = _stacked(problem, "constraint_jacobians", xs, us)
+    grad_x = np.einsum("bkmx,bkm->bkx", cx, mu)
+    hess_x = np.einsum("bkmx,bkm,bkmy->bkxy", cx, active, cx)
+    lx, lxx, lu, luu, lux = d.lx + grad_x[:, :-1], d.lxx + hess_x[:, :-1], d.lu, d.luu, d.lux
+    if cu is not None:
+        lu = lu + np.einsum("bkmu,bkm->bku", cu, mu[:, :-1])
+        luu = luu + np.einsum("bkmu,bkm,bkmv->bkuv", cu, active[:, :-1], cu)
+        cross = np.einsum("bkmu,bkm,bkmx->bkux", cu, active[:, :-1], cx[:, :-1])
+        lux = cross if lux is None else lux + cross
+    stacked = Derivatives(fx=d.fx, fu=d.fu, lx=lx, lu=lu, lxx=lxx, luu=luu, lux=lux,
+                          terminal_lx=d.terminal_lx + grad_x[:, -1], terminal_lxx=d.terminal_lxx + hess_x[:, -1],
+                          control_constraints=d.control_constraints)
+    return [_member(stacked, b) for b in range(len(members))]
+
+
+def _same_problem(kind: str, augmented: _Augmented):
+    """The group of a member's request (``pinbal.solvers.batch``): members of one problem answer together."""
+    return kind, id(augmented.problem)
+
+
+def _answer(kind: str, requests: list[tuple]) -> list:
+    """The answers to the requests of members of one problem (``boxddp.answer``): the derivatives
+    and the trials' costs vectorised over the members, the trials' rollouts one a member."""
+    members = [request[0] for request in requests]
+    if kind == "derivatives":
+        return _augmented_derivatives(members, np.stack([r[1] for r in requests]), np.stack([r[2] for r in requests]))
+    rollouts = [_closed_loop(augmented, *arguments) for augmented, *arguments in requests]
+    costs = _augmented_costs(members, np.stack([r[0] for r in rollouts]), np.stack([r[1] for r in rollouts]))
+    return [(xs, us, cost) for (xs, us), cost in zip(rollouts, costs)]
 
 
 def violation(problem: Problem, xs: np.ndarray, us: np.ndarray) -> float:
@@ -99,7 +173,6 @@ def violation(problem: Problem, xs: np.ndarray, us: np.ndarray) -> float:
     return float(np.max(np.maximum(np.where(np.isfinite(c), c, 0.0), 0.0), initial=0.0))
 
 
-@np.errstate(over="ignore", invalid="ignore")  # trial rollouts may diverge: box-DDP rejects them
 def solve_constrained(
     problem: Problem, guess: Guess | None = None, multipliers: np.ndarray | None = None,
     penalty: float = PENALTY_START, tolerance: float = 1e-7, max_iterations: int = 300,
@@ -108,7 +181,35 @@ def solve_constrained(
     """Minimise J subject to c <= 0 and the control box from ``guess``, warm-started from
     ``multipliers`` and ``penalty`` (zero and PENALTY_START by default); ``max_iterations``
     bounds the inner iterations over all outer ones. ``callback(iteration, augmented cost)`` is
-    called after every accepted inner iteration, counted over all outer ones."""
+    called after every accepted inner iteration, counted over all outer ones. The batch of one
+    of ``solve_constrained_batch``."""
+    [solution] = solve_constrained_batch([problem], [guess], [multipliers], [penalty], tolerance, max_iterations,
+                                         max_outer, inner_tolerance, [callback])
+    return solution
+
+
+@np.errstate(over="ignore", invalid="ignore")  # trial rollouts may diverge: box-DDP rejects them
+def solve_constrained_batch(
+    problems: list[Problem], guesses: list[Guess | None], multipliers: list | None = None,
+    penalties: list[float] | None = None, tolerance: float = 1e-7, max_iterations: int = 300,
+    max_outer: int = MAX_OUTER, inner_tolerance: float = 1e-9, callbacks: list | None = None,
+) -> list[ConstrainedSolution]:
+    """Independent ``solve_constrained`` solves, member b of problems[b] from guesses[b] (its
+    multipliers, penalty and callback from the lists, None for the defaults), advanced in lockstep
+    (``pinbal.solvers.batch``): the members of one problem object have their derivatives and
+    their trials' costs computed together (``_answer``); each returns what it returns alone."""
+    count = len(problems)
+    members = [_constrained(problem, guess, (multipliers or [None] * count)[b],
+                            PENALTY_START if penalties is None or penalties[b] is None else penalties[b],
+                            tolerance, max_iterations, max_outer, inner_tolerance, (callbacks or [None] * count)[b])
+               for b, (problem, guess) in enumerate(zip(problems, guesses))]
+    return lockstep(members, _answer, _same_problem)
+
+
+def _constrained(problem: Problem, guess: Guess | None, multipliers: np.ndarray | None, penalty: float,
+                 tolerance: float, max_iterations: int, max_outer: int, inner_tolerance: float, callback):
+    """One member of ``solve_constrained_batch``: the outer loop (module docstring) around the
+    inner solves' coroutines (``boxddp.iterate``), returning the ConstrainedSolution."""
     solution, total, previous_violation, stalls = None, 0, np.inf, 0
     outer, reason, converged = 0, "outer iteration limit", False
     for outer in range(1, max_outer + 1):
@@ -119,8 +220,7 @@ def solve_constrained(
             multipliers = np.zeros(shape)
         augmented = _Augmented(problem, multipliers, penalty)
         inner = None if callback is None else (lambda i, cost, done=total: callback(done + i, cost))
-        solution = solve(augmented, guess, max_iterations=max(1, max_iterations - total), tolerance=inner_tolerance,
-                         callback=inner)
+        solution = yield from iterate(augmented, guess, max(1, max_iterations - total), inner_tolerance, inner)
         total += solution.iterations
         if not np.all(np.isfinite(solution.xs)):
             reason = solution.reason

@@ -67,6 +67,7 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
+from pinbal.solvers.batch import lockstep
 from pinbal.solvers.errors import SolverError
 from pinbal.solvers.qp import (
     InfeasibleQP,
@@ -483,9 +484,10 @@ def _clip_into(u, lower, upper, out):
     np.minimum(upper, np.maximum(lower, u), out=out)
 
 
-def _forward(problem: Problem, xs, us, gaps, k, K, alpha):
-    """The trial of step size alpha (module docstring)."""
-    return _closed_loop(problem, us + alpha * k, K, xs, (1.0 - alpha) * gaps if alpha != 1.0 else None)
+def _trial(xs, us, gaps, k, K, alpha):
+    """The closed-loop rollout of the trial of step size alpha (module docstring): a "trial" request
+    (u_ff, K, xs_ref, offsets) of ``iterate``, offsets None for a full step."""
+    return us + alpha * k, K, xs, (1.0 - alpha) * gaps if alpha != 1.0 else None
 
 
 def _gap_reduction(alpha, gaps, Vx, Vxx, dxs) -> float:
@@ -520,12 +522,11 @@ def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, 
 
 def _line_search(problem: Problem, xs, us, gaps, cost: float, backward, tolerance: float):
     """The first step size of STEP_SIZES whose finite trial is accepted (the module docstring):
-    (alpha, xs, us, cost), or None."""
+    (alpha, xs, us, cost), or None. A coroutine of ``iterate``: each trial is a request."""
     k, K, Vx, Vxx, dv1, dv2 = backward
     gapped = bool(np.any(gaps))
     for alpha in STEP_SIZES:
-        new_xs, new_us = _forward(problem, xs, us, gaps, k, K, alpha)
-        new_cost = problem.cost(new_xs, new_us)
+        new_xs, new_us, new_cost = yield ("trial", problem, *_trial(xs, us, gaps, k, K, alpha))
         if not (np.isfinite(new_cost) and _finite(new_xs, new_us)):
             continue
         expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
@@ -536,6 +537,19 @@ def _line_search(problem: Problem, xs, us, gaps, cost: float, backward, toleranc
     return None
 
 
+def answer(kind: str, requests: list[tuple]) -> list:
+    """The answers to requests of ``iterate`` by the problems' own calls, one a member: a
+    "derivatives" request (problem, xs, us) by problem.derivatives, a "trial" request (problem,
+    u_ff, K, xs_ref, offsets) by the closed-loop rollout and its cost, (xs, us, cost)."""
+    if kind == "derivatives":
+        return [problem.derivatives(xs, us) for problem, xs, us in requests]
+    return [_costed(problem, *_closed_loop(problem, *arguments)) for problem, *arguments in requests]
+
+
+def _costed(problem: Problem, xs, us):
+    return xs, us, problem.cost(xs, us)
+
+
 def solve(
     problem: Problem,
     guess: Guess | None = None,
@@ -543,7 +557,16 @@ def solve(
     tolerance: float = 1e-9,
     callback=None,
 ) -> Solution:
-    """Minimise the problem's cost from the guess (zero controls by default)."""
+    """Minimise the problem's cost from the guess (zero controls by default): ``iterate`` alone,
+    its requests answered by the problem's own calls (``answer``)."""
+    [solution] = lockstep([iterate(problem, guess, max_iterations, tolerance, callback)], answer)
+    return solution
+
+
+def iterate(problem: Problem, guess: Guess | None, max_iterations: int, tolerance: float, callback):
+    """The solve as a coroutine (``pinbal.solvers.batch.lockstep`` advances several together): it
+    yields its requests of derivatives and trial rollouts (``answer``), receives their answers
+    and returns the Solution."""
     nu = len(problem.u_lower)
     if guess is None:
         guess = Guess(us=np.zeros((problem.horizon, nu)))
@@ -559,7 +582,7 @@ def solve(
     mu = MU_MIN
     reason, converged, iteration = "iteration limit", False, 0
     for iteration in range(1, max_iterations + 1):
-        derivatives = problem.derivatives(xs, us)
+        derivatives = yield ("derivatives", problem, xs, us)
         bad = _non_finite_fields(derivatives)
         if bad:
             reason = f"non-finite derivatives ({', '.join(bad)}) at iteration {iteration}"
@@ -576,7 +599,7 @@ def solve(
         if not gapped and -(dv1 + 0.5 * dv2) < tolerance:
             converged, reason = True, "expected reduction below tolerance"
             break
-        step = _line_search(problem, xs, us, gaps, cost, backward, tolerance)
+        step = yield from _line_search(problem, xs, us, gaps, cost, backward, tolerance)
         if step is None:
             mu *= MU_FACTOR
             if mu > MU_MAX:
