@@ -58,7 +58,7 @@ from scipy.spatial import cKDTree
 
 from pinbal.body import Body, load_body
 from pinbal.engine import SERIAL, Engine
-from pinbal.optimize import best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solve
+from pinbal.optimize import best_of, ladder_solutions, policy_guess, rank, states_guess, warm_solves
 from pinbal.perturbation import pushed_state
 from pinbal.problem import BalanceProblem
 from pinbal.results import direction_label
@@ -187,17 +187,21 @@ def solve_candidates(body: tuple[str, float], settings: BalanceSettings, push: f
     of ``guesses``: from the neighbour's solution sources[i] by the guess ``kind``. Each as (the
     candidate if it improves the start, else None; its rank; its solves)."""
     problem = BalanceProblem(_body(*body), push, settings, start=x0)
+    starts = [sources[index] for index, _kind in guesses]
+    candidates = warm_solves(problem, [GUESSES[kind](source) for (_i, kind), source in zip(guesses, starts)], starts,
+                             settings.screen_iterations)  # the screens together, then the refines
+    ranks = [rank(problem, candidate) for candidate in candidates]
+    promising = [i for i, (candidate, new) in enumerate(zip(candidates, ranks))
+                 if not candidate.converged and (new[0], new[2]) < (old[0], old[2])]
+    refined = warm_solves(problem, [states_guess(candidates[i]) for i in promising], [candidates[i] for i in promising],
+                          settings.exchange_iterations)
+    for i, candidate in zip(promising, refined):
+        candidates[i], ranks[i] = candidate, rank(problem, candidate)
     results = []
-    for index, kind in guesses:
-        source = sources[index]
-        candidate = warm_solve(problem, GUESSES[kind](source), source, settings.screen_iterations)
-        new, solves = rank(problem, candidate), 1
-        if not candidate.converged and (new[0], new[2]) < (old[0], old[2]):  # promising: refine it
-            candidate = warm_solve(problem, states_guess(candidate), candidate, settings.exchange_iterations)
-            new, solves = rank(problem, candidate), 2
+    for i, (candidate, new) in enumerate(zip(candidates, ranks)):
         # never adopt a diverged trajectory; a cost must improve by more than rounding
         improves = bool(np.isfinite(new[2])) and new < old and (new[:2] < old[:2] or new[2] < old[2] * (1 - 1e-6))
-        results.append(((_lean(candidate) if improves else None), new, solves))
+        results.append(((_lean(candidate) if improves else None), new, 2 if i in promising else 1))
     return results
 
 

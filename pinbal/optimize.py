@@ -54,7 +54,7 @@ from pinbal.body import Body
 from pinbal.problem import BalanceProblem
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.simulate import falls
-from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
+from pinbal.solvers.augmented_lagrangian import solve_constrained, solve_constrained_batch, violation
 from pinbal.solvers.boxddp import Guess, Solution
 
 PULSE_SECONDS = 0.1
@@ -175,8 +175,23 @@ def warm_solve(
     """The constrained solve from ``guess``, with the multipliers and penalty of ``start`` (a
     neighbour's or an earlier solve's solution) when it has them; ``callback(iteration, cost)``
     after each DDP iteration."""
-    warm = {"multipliers": start.multipliers, "penalty": start.penalty} if getattr(start, "multipliers", None) is not None else {}
-    return solve_constrained(problem, guess, max_iterations=iterations, callback=callback, **warm)
+    [solution] = warm_solves(problem, [guess], [start], iterations, [callback])
+    return solution
+
+
+def warm_solves(
+    problem: BalanceProblem, guesses: list[Guess], starts: list[Solution | None], iterations: int,
+    callbacks: list | None = None, penalties: list[float | None] | None = None,
+) -> list[Solution]:
+    """``warm_solve`` of every guess with its start and callback, solved together
+    (``solve_constrained_batch``: each the same solution as alone); ``penalties[b]`` (None: the
+    default) is the first penalty of a member whose start has no multipliers."""
+    warm = [getattr(start, "multipliers", None) is not None for start in starts]
+    penalties = penalties or [None] * len(guesses)
+    return solve_constrained_batch(
+        [problem] * len(guesses), guesses, [start.multipliers if w else None for start, w in zip(starts, warm)],
+        [start.penalty if w else penalty for start, w, penalty in zip(starts, warm, penalties)],
+        max_iterations=iterations, callbacks=callbacks)
 
 
 Watch = Callable[[str], Callable[[int, float], None]]  # a solve's name -> the callback of its DDP iterations
@@ -191,16 +206,17 @@ NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_gu
 
 def _screen(
     problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None, watch: Watch | None = None,
+    stiff: bool = True,
 ) -> dict[str, Solution]:
-    iterations = problem.settings.screen_iterations
-    screened = {name: warm_solve(problem, guess, start if name in NEIGHBOUR_GUESSES else None, iterations,
-                                 _watched(watch, f"screening the {name} guess"))
-                for name, guess in guesses.items()}
-    if "lqr plan" in guesses:
-        screened["lqr plan, stiff"] = solve_constrained(problem, guesses["lqr plan"], penalty=STIFF_PENALTY,
-                                                        max_iterations=iterations,
-                                                        callback=_watched(watch, "screening the lqr plan, stiff guess"))
-    return screened
+    """Every guess solved for ``screen_iterations``, together (``warm_solves``), the neighbour's
+    from ``start``'s multipliers; and, if ``stiff``, the LQR plan's also from STIFF_PENALTY."""
+    members = {name: (guess, start if name in NEIGHBOUR_GUESSES else None, None) for name, guess in guesses.items()}
+    if stiff and "lqr plan" in guesses:
+        members["lqr plan, stiff"] = (guesses["lqr plan"], None, STIFF_PENALTY)
+    guess_list, starts, penalties = (list(column) for column in zip(*members.values()))
+    solutions = warm_solves(problem, guess_list, starts, problem.settings.screen_iterations,
+                            [_watched(watch, f"screening the {name} guess") for name in members], penalties)
+    return dict(zip(members, solutions))
 
 
 def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float]:
@@ -235,11 +251,12 @@ def best_of(
                               _watched(watch, f"all fall: more iterations for the {name} guess"))
             solves += 1
         return name, best, solves
-    for name, candidate in standing.items():
-        if not candidate.converged:
-            standing[name] = warm_solve(problem, states_guess(candidate), candidate, problem.settings.refine_iterations,
-                                        _watched(watch, f"refining the {name} guess (it balances)"))
-            solves += 1
+    refining = [name for name, candidate in standing.items() if not candidate.converged]
+    refined = warm_solves(problem, [states_guess(standing[name]) for name in refining], [standing[name] for name in refining],
+                          problem.settings.refine_iterations,
+                          [_watched(watch, f"refining the {name} guess (it balances)") for name in refining])
+    standing.update(zip(refining, refined))
+    solves += len(refining)
     name = min(standing, key=lambda key: rank(problem, standing[key]))
     return name, standing[name], solves
 
@@ -248,10 +265,7 @@ def beyond_limit(problem: BalanceProblem, previous: Solution, watch: Watch | Non
     """The cheap search of a rung beyond one without a plan (the module docstring)."""
     guesses = {name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()}
     guesses["lqr plan"] = lqr_plan_guess(problem)
-    iterations = problem.settings.screen_iterations
-    screened = {name: warm_solve(problem, guess, previous if name in NEIGHBOUR_GUESSES else None, iterations,
-                                 _watched(watch, f"screening the {name} guess"))
-                for name, guess in guesses.items()}
+    screened = _screen(problem, guesses, previous, watch, stiff=False)
     name = min(screened, key=lambda key: rank(problem, screened[key]))
     best = screened[name]
     if not best.converged:

@@ -82,6 +82,11 @@ class BalanceProblem:
         """The paper's criterion plus the terminal value."""
         return float(np.sum(self.criterion.running_cost(xs[:-1], us))) + self.terminal_cost(xs[-1])
 
+    def batch_cost(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        """``cost`` of stacked trajectories xs (B, N+1, 2n), us (B, N, n): (B,) (the solver's batched hook)."""
+        running = np.sum(self.criterion.running_cost(xs[:, :-1], us), axis=1)
+        return running + np.array([self.terminal_cost(x) for x in xs[:, -1]])
+
     def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
         """The dynamics' Jacobians and the cost's derivatives at every knot, the terminal value's last."""
         fx, fu = self.dynamics.jacobians(xs[:-1], us)
@@ -93,20 +98,43 @@ class BalanceProblem:
             control_constraints=None if self.contact is None else self._contact_linearised(xs, us),
         )
 
+    def batch_derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
+        """``derivatives`` of stacked trajectories xs (B, N+1, 2n), us (B, N, n), every field
+        stacked (B, ...) (the solver's batched hook): the Jacobians of all B N knots in one call."""
+        count, n_steps, nx = us.shape[0], us.shape[1], xs.shape[2]
+        knots_x, knots_u = xs[:, :-1].reshape(-1, nx), us.reshape(count * n_steps, -1)
+        fx, fu = self.dynamics.jacobians(knots_x, knots_u)
+        lx, lu, lxx, luu = self.criterion.derivatives(knots_x, knots_u)
+        P = self.lqr.P
+        rows = None if self.contact is None else tuple(
+            np.stack(parts) for parts in zip(*(self._contact_linearised(x, u) for x, u in zip(xs, us))))
+        return Derivatives(
+            fx=fx.reshape(count, n_steps, nx, nx), fu=fu.reshape(count, n_steps, nx, -1),
+            lx=lx.reshape(count, n_steps, nx), lu=lu.reshape(count, n_steps, -1),
+            lxx=lxx.reshape(count, n_steps, nx, nx), luu=luu.reshape(count, n_steps, *luu.shape[1:]), lux=None,
+            terminal_lx=np.array([2.0 * P @ x for x in xs[:, -1]]),
+            terminal_lxx=np.broadcast_to(2.0 * P, (count, nx, nx)), control_constraints=rows,
+        )
+
     def _contact_linearised(self, xs: np.ndarray, us: np.ndarray):
         """(C, d, Cx) of the contact limits at the knots (``pinbal.solvers.boxddp.Derivatives``)."""
         return self.contact.rows(xs[:-1], us)
 
     def constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
-        """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf)."""
-        q = xs[:, : self.body.nq]
-        c = np.concatenate((q - self.q_upper, self.q_lower - q), axis=1)
-        c[0] = -np.inf
+        """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf). Of stacked
+        trajectories (B, N+1, 2n) too: c (B, N+1, 2n) (``batch_constraints``)."""
+        q = xs[..., : self.body.nq]
+        c = np.concatenate((q - self.q_upper, self.q_lower - q), axis=-1)
+        c[..., 0, :] = -np.inf
         return c
 
     def constraint_jacobians(self, xs: np.ndarray, us: np.ndarray):
-        """cx (N+1, 2n, 2n) = [[I 0], [-I 0]] at every knot; the bounds have no control terms."""
+        """cx (N+1, 2n, 2n) = [[I 0], [-I 0]] at every knot (of stacked trajectories: (B, N+1, 2n,
+        2n)); the bounds have no control terms."""
         n = self.body.nq
         cx = np.zeros((2 * n, 2 * n))
         cx[:n, :n], cx[n:, :n] = np.eye(n), -np.eye(n)
-        return np.broadcast_to(cx, (len(xs), 2 * n, 2 * n)), None
+        return np.broadcast_to(cx, xs.shape[:-1] + (2 * n, 2 * n)), None
+
+    batch_constraints = constraints  # the solver's batched hooks (pinbal.solvers.augmented_lagrangian)
+    batch_constraint_jacobians = constraint_jacobians
