@@ -64,10 +64,11 @@ def solved(problem, members, batched: bool) -> list:
     return [warm_solves(problem, [g], [s], iterations, penalties=[p])[0] for g, s, p in members]
 
 
-def identical(a, b) -> bool:
-    return all(np.array_equal(getattr(x, f.name), getattr(y, f.name), equal_nan=True)
-               for x, y in zip(a, b) for f in fields(x) if f.name != "cost_history") and \
-        all(x.cost_history == y.cost_history for x, y in zip(a, b))
+def identical(a: list, b: list) -> bool:
+    """Whether two lists of solutions are equal field by field, bitwise (NaN equal to NaN)."""
+    def same(u, v) -> bool:
+        return np.array_equal(u, v, equal_nan=True) if isinstance(u, (np.ndarray, float)) else u == v
+    return all(same(getattr(x, f.name), getattr(y, f.name)) for x, y in zip(a, b) for f in fields(x))
 
 
 def measure(label: str, problem, members, repeats: int) -> None:

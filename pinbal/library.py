@@ -21,7 +21,8 @@ The counts and the grid are the library's ``pinbal.settings.BalanceSettings``.
    only). Each guess is screened for ``screen_iterations`` iterations and refined (up to
    ``exchange_iterations``) only when the screen already ranks better (falls, then cost; a screen
    may still have gaps); every solve keeps the joint bounds as constraints, warm-started with
-   the neighbour's multipliers (``optimize.warm_solve``). A candidate improves its start when it
+   the neighbour's multipliers (``optimize.warm_solves``: a start's screens solved as one batch,
+   then its refines). A candidate improves its start when it
    ranks better (``optimize.rank``: not falling first, then feasible, then cost). All candidates
    of a round are solved from the library as the round began, as independent tasks; then each
    start takes its best improving candidate (the first of equals, in the order neighbour by

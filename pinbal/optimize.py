@@ -41,6 +41,10 @@ Every solve keeps the joint bounds as constraints (``pinbal.solvers.augmented_la
 neighbour's guesses also carry the previous rung's multipliers and penalty. Candidates rank by
 ``rank``: balanced before falling, feasible (bounds met to FEASIBLE rad, no gap left) before
 not, then cost.
+
+The screens of a rung, and its refines, are independent solves of one problem: each set is solved
+as one batch (``warm_solves``, ``pinbal.solvers.augmented_lagrangian.solve_constrained_batch``),
+every solution the same as alone.
 """
 from __future__ import annotations
 

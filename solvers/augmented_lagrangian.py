@@ -24,6 +24,14 @@ GROSS_STALLS while it exceeds GROSS_VIOLATION times the tolerance (near the tole
 problem's violation may pause for a few outer iterations; a gross one does not). The returned cost
 is the problem's own J, without the penalty. Multipliers and penalty can be carried to a neighbouring
 problem (a push ladder) as a warm start.
+
+Independent solves run as one batch (``solve_constrained_batch``; ``solve_constrained`` is its
+batch of one): their coroutines advance in lockstep (``pinbal.solvers.batch``), and the members
+of one problem object have the augmented derivatives and the trials' costs computed at once,
+vectorised over the members (the problem's own derivatives, costs and constraints by its batched
+hooks ``batch_derivatives``, ``batch_cost``, ``batch_constraints``, ``batch_constraint_jacobians``
+where it has them, else one call a member); the trials' rollouts and the backward passes stay one
+a member. Each member returns what it returns alone.
 """
 from __future__ import annotations
 

@@ -53,6 +53,11 @@ general control constraints, projected onto them as ``_feasible`` does) and x_{i
 offsets_i (all arguments arrays); the rollouts and trials then take one call instead of a step()
 call per knot.
 
+The solve is a coroutine (``iterate``): it yields its requests of derivatives and trial rollouts
+and receives their answers, so that ``pinbal.solvers.batch.lockstep`` can advance independent
+solves together and answer their requests at once (``solve`` answers them alone, by the problem's
+own calls: ``answer``).
+
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve (or a knot's QP with general
 constraints: unsolved, or infeasible, no control meets them), stops the solve and returns a Solution with ``converged=False`` and the reason
