@@ -71,18 +71,22 @@ def identical(a: list, b: list) -> bool:
     return all(same(getattr(x, f.name), getattr(y, f.name)) for x, y in zip(a, b) for f in fields(x))
 
 
+def cpu(call) -> tuple[float, list]:
+    """The CPU time of a call, s, and its result."""
+    started = time.process_time()
+    result = call()
+    return time.process_time() - started, result
+
+
 def measure(label: str, problem, members, repeats: int) -> None:
-    best = {True: np.inf, False: np.inf}
-    results = {}
-    for _ in range(repeats):
-        for batched in best:
-            started = time.process_time()
-            results[batched] = solved(problem, members, batched)
-            best[batched] = min(best[batched], time.process_time() - started)
-    iterations = sum(s.iterations for s in results[True])
-    print(f"| {label} | {len(members)} | {iterations} | {best[False] * 1e3:.1f} ms | {best[True] * 1e3:.1f} ms | "
-          f"{best[True] / best[False]:.3f} | {'yes' if identical(results[True], results[False]) else 'NO'} | "
-          f"{os.getloadavg()[0]:.1f} |", flush=True)
+    """One table row: the best CPU time of each way over the repeats, interleaved."""
+    runs = [{batched: cpu(lambda b=batched: solved(problem, members, b)) for batched in (False, True)}
+            for _ in range(repeats)]
+    alone, together = (min(run[batched][0] for run in runs) for batched in (False, True))
+    same = identical(runs[-1][True][1], runs[-1][False][1])
+    iterations = sum(solution.iterations for solution in runs[-1][True][1])
+    print(f"| {label} | {len(members)} | {iterations} | {alone * 1e3:.1f} ms | {together * 1e3:.1f} ms | "
+          f"{together / alone:.3f} | {'yes' if same else 'NO'} | {os.getloadavg()[0]:.1f} |", flush=True)
 
 
 def main() -> None:
