@@ -74,6 +74,8 @@ class _Augmented:
             self.control_constraint = problem.control_constraint
         if hasattr(problem, "closed_loop_rollout"):  # the compiled rollouts (``boxddp``), of the same dynamics
             self.closed_loop_rollout = problem.closed_loop_rollout
+        if hasattr(problem, "steps"):  # and the compiled steps of a multiple-shooting start's gaps
+            self.steps = problem.steps
 
     def cost(self, xs, us) -> float:
         return _augmented_costs([self], xs[None], us[None])[0]

@@ -47,3 +47,21 @@ def test_a_multiple_shooting_solve_with_the_hook_equals_the_solve_without_it():
     assert ours.iterations == theirs.iterations > 1
     assert ours.cost == pytest.approx(theirs.cost, rel=1e-9)
     np.testing.assert_allclose(ours.xs, theirs.xs, rtol=0, atol=1e-8)
+
+
+def test_the_constrained_solve_takes_the_gaps_from_the_hook():
+    """The augmented Lagrangian's wrapper passes ``steps`` on: a multiple-shooting start's gaps never
+    go through ``step`` knot by knot."""
+    from pinbal.solvers.augmented_lagrangian import solve_constrained
+
+    problem = BalanceProblem(load_body("two_link"), 15.0)
+    calls = []
+
+    def counted_step(x, u, step=problem.step):
+        calls.append(1)
+        return step(x, u)
+
+    problem.step = counted_step
+    solution = solve_constrained(problem, lqr_plan_guess(problem), max_iterations=30)
+    assert solution.iterations > 1 and solution.outer_iterations >= 1
+    assert calls == []
