@@ -283,14 +283,3 @@ def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, x
         feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
         euler_step(i, chain, dt, xs, us, offsets, xs, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
                    scratch)
-
-
-@njit(cache=True)
-def free_steps(chain, dt, xs, us, steps):
-    """steps_{i+1} = the Euler step from xs_i with us_i at every knot (the rollout's, no offsets: x - 0.0 = x)."""
-    n = us.shape[1]
-    qdd, zero = np.empty(n), np.zeros((len(us), 2 * n))
-    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = workspace(n)
-    for i in range(len(us)):
-        euler_step(i, chain, dt, xs, us, zero, steps, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
-                   scratch)

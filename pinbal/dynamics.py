@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.body import Body
-from pinbal.compiled_chain import closed_loop_rollout, compiled_chain, free_steps
+from pinbal.compiled_chain import closed_loop_rollout, compiled_chain
 from pinbal.compiled_derivatives import compiled_derivatives, step_jacobians
 from pinbal.joint_stops import JointStops
 from pinbal.settings import TIME_STEP
@@ -69,13 +69,16 @@ class Dynamics:
         return xs, us
 
     def steps(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
-        """Compiled (``compiled`` bodies only): f(x_i, u_i) (N, 2n) at every knot xs[:N], us, the Euler
-        step of ``rollout`` (the compiled ABA: equal to ``step``'s to rounding, not bitwise)."""
+        """f(x_i, u_i) (N, 2n) at every knot xs[:N], us: ``step``'s arithmetic, bit for bit (Pinocchio's
+        ABA a knot, then the Euler step of all knots at once: the same elementwise operations), in
+        half the time of a ``step`` call per knot (the gaps of a multiple-shooting start). Not the
+        compiled ABA: it agrees with Pinocchio's to rounding only, and solves that have not converged
+        (pushes without a plan) amplify a 1e-15 change of the gaps into other plans."""
+        n, dt, model, data = self.n, self.dt, self._model, self._data
         count = len(us)
-        steps = np.empty((count + 1, 2 * self.n))
-        free_steps(self._chain, self.dt, np.ascontiguousarray(xs[:count], dtype=float),
-                   np.ascontiguousarray(us, dtype=float), steps)
-        return steps[1:]
+        a = np.array([pin.aba(model, data, x[:n], x[n:], u) for x, u in zip(xs[:count], us)]).reshape(count, n)
+        v_next = xs[:count, n:] + dt * a
+        return np.concatenate((xs[:count, :n] + dt * v_next, v_next), axis=1)
 
     def physical_step(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One step stopped at the joint limits, and the stops' impulses (n,; N m s, zero where

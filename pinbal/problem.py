@@ -59,8 +59,7 @@ class BalanceProblem:
                 self.closed_loop_rollout = self._compiled_contact_rollout
         elif self.dynamics.compiled:  # the solver's rollouts in one compiled call (pinbal.compiled_chain)
             self.closed_loop_rollout = self._compiled_rollout
-        if self.dynamics.compiled:  # the gaps of a multiple-shooting start in one compiled call
-            self.steps = self.dynamics.steps
+        self.steps = self.dynamics.steps  # the gaps of a multiple-shooting start, all knots in one call
         self.q_lower = body.q_lower + settings.limit_margin
         self.q_upper = body.q_upper - settings.limit_margin
 

@@ -1,7 +1,6 @@
-"""The compiled gaps hook ``steps`` of a balance problem (``pinbal.solvers.boxddp``'s protocol): every
-knot's f(x_i, u_i) equal to ``step``'s (Pinocchio's ABA) to rounding and bit for bit to the compiled
-rollout's step, and a multiple-shooting solve with the hook equal to the same solve through ``step``
-per knot to rounding."""
+"""The gaps hook ``steps`` of a balance problem (``pinbal.solvers.boxddp``'s protocol): every knot's
+f(x_i, u_i) equal to ``step``'s bit for bit, and a multiple-shooting solve with the hook the same
+solve as through ``step`` per knot."""
 import numpy as np
 import pytest
 
@@ -19,12 +18,7 @@ def test_steps_are_the_step_at_every_knot(name):
     xs, us = rng.normal(0.0, 0.5, (41, 2 * n)), rng.normal(size=(40, n)) * problem.u_upper
     steps = problem.steps(xs, us)
     assert steps.shape == (40, 2 * n)
-    zero_gains, zero = np.zeros((1, n, 2 * n)), np.zeros((1, 2 * n))
-    for x, u, landed in zip(xs, us, steps):
-        pinocchio = problem.step(x, u)
-        assert np.max(np.abs(landed - pinocchio)) <= 1e-12 * (1.0 + np.max(np.abs(pinocchio)))
-        rolled, _ = problem.dynamics.rollout(x, u[None], zero_gains, zero, zero, np.full(n, -np.inf), np.full(n, np.inf))
-        assert np.array_equal(landed, rolled[1])
+    assert np.array_equal(steps, np.array([problem.step(x, u) for x, u in zip(xs, us)]))
 
 
 class _WithoutSteps:
@@ -42,11 +36,10 @@ def test_a_multiple_shooting_solve_with_the_hook_equals_the_solve_without_it():
     assert not hasattr(without, "steps")
     gaps, reference_gaps = _start(problem, guess)[2], _start(without, guess)[2]
     assert np.max(np.abs(gaps)) > 1e-6  # a start with gaps
-    np.testing.assert_allclose(gaps, reference_gaps, rtol=0, atol=1e-13)
+    assert np.array_equal(gaps, reference_gaps)
     ours, theirs = solve(problem, guess, max_iterations=30), solve(without, guess, max_iterations=30)
     assert ours.iterations == theirs.iterations > 1
-    assert ours.cost == pytest.approx(theirs.cost, rel=1e-9)
-    np.testing.assert_allclose(ours.xs, theirs.xs, rtol=0, atol=1e-8)
+    assert ours.cost == theirs.cost and np.array_equal(ours.xs, theirs.xs) and np.array_equal(ours.K, theirs.K)
 
 
 def test_the_constrained_solve_takes_the_gaps_from_the_hook():
