@@ -73,6 +73,26 @@ def _engine_options(command):
     return command
 
 
+FIRST_COMPILE = ("pinbal: compiling the numerical kernels (numba, cached on disk: once after an install, "
+                 "about 30 s on 2 cores)")
+
+
+def kernels_cached(folders: list[Path]) -> bool:
+    """Whether numba's on-disk cache (index files ``*.nbi``) holds any of pinbal's compiled kernels,
+    in ``folders`` or below them."""
+    return any(next(folder.rglob("*.nbi"), None) is not None for folder in folders if folder.is_dir())
+
+
+def _notice_first_compile() -> None:
+    """The line FIRST_COMPILE on stderr when nothing is compiled yet (a fresh install stays silent
+    for its first half minute otherwise); numba caches next to the modules, or in NUMBA_CACHE_DIR."""
+    import os
+
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR")
+    if not kernels_cached([Path(cache_dir)] if cache_dir else [Path(__file__).parent / "__pycache__"]):
+        click.echo(FIRST_COMPILE, err=True)
+
+
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False, support="box", friction=DEFAULT.friction):
     from threadpoolctl import threadpool_limits
@@ -88,6 +108,8 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
                                    friction=friction)
         body = load_body(body_name, foot_scale)
+        if not quiet:
+            _notice_first_compile()
         with LiveLine() as live, threadpool_limits(1):  # BLAS threads only slow the tiny matrices down
             progress = None if quiet else live.line
             run = run_push(body, push, controller, settings, progress, None if quiet else live.status)
@@ -256,8 +278,8 @@ def template():
 def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, starts, engine, address):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
-    Measured on 2 cores (box support): the full run about 6 CPU-minutes (7-9 minutes of wall on a
-    loaded machine), --quick under half a minute, --body one_link well under one; --support
+    Measured on 2 cores (box support): the full run about 4 CPU-minutes (2 min 16 s of wall on an
+    idle machine), --quick under half a minute, --body one_link well under one; --support
     contact takes far longer (a one-link task some 3 minutes of CPU: its closed-loop simulations
     project every step in Python).
 
@@ -276,6 +298,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
     except InputError as error:
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
+    _notice_first_compile()
     from pinbal.claims import headline
     from pinbal.reproduce import reproduce as run_reproduction
     from pinbal.results import direction_label
@@ -358,6 +381,7 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
         run = make_engine(engine, jobs or os.cpu_count() or 1, address)
     except InputError as error:
         _fail(error)
+    _notice_first_compile()
     for s in write_libraries(body_name, foot_scale, directions, settings, seed, out_dir, run):
         solves = ", ".join(f"{key} {value}" for key, value in s["solves"].items())
         click.echo(f"{s['body']} foot {s['foot']:g} {direction_label(s['direction'])}: "
