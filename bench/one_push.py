@@ -2,12 +2,14 @@
 grid push of the built-in bodies, full and half foot, both directions; prints the table and the
 medians.
 
-    python bench/one_push.py [--bodies one_link two_link four_link] [--step 2.5] [--largest 25]
+    python bench/one_push.py [--bodies one_link two_link four_link] [--step 2.5] [--largest 25] [--jobs 2]
 
-Each push is solved from scratch (no library, no cache), in this process, one after another; the
-compiled backward pass is loaded by one untimed solve first. The cost and whether the plan falls
-are printed beside the time (``plan``: balances, falls, or infeasible: no plan meets the bounds),
-so a faster run can be checked for the same results.
+Each push is solved from scratch (no library, no cache), one after another, in this process, or
+with ``--jobs J`` on J processes (``pinbal.solve_pool``, as ``pinbal solve --jobs``; its workers
+forked for each push, and counted); the compiled backward pass is loaded by one untimed solve
+first. The cost and whether the plan falls are printed beside the time (``plan``: balances,
+falls, or infeasible: no plan meets the bounds), so a faster run can be checked for the same
+results.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ def main() -> None:
     parser.add_argument("--bodies", nargs="+", default=["one_link", "two_link", "four_link"])
     parser.add_argument("--step", type=float, default=2.5)
     parser.add_argument("--largest", type=float, default=25.0)
+    parser.add_argument("--jobs", type=int, default=1)
     args = parser.parse_args()
     solve_push(load_body("two_link"), 2.5)  # numba's cache
     print(f"{'body':10} {'foot':>4} {'push':>7} {'seconds':>8} {'solves':>6} {'plan':>10} {'cost':>12}")
@@ -36,7 +39,7 @@ def main() -> None:
             for direction in (1, -1):
                 for push in grid_pushes(direction, BalanceSettings(grid_step=args.step, largest_push=args.largest)):
                     started = time.perf_counter()
-                    optimum = solve_push(body, push)
+                    optimum = solve_push(body, push, jobs=args.jobs)
                     times.append(time.perf_counter() - started)
                     falls, infeasible, _ = rank(optimum.problem, optimum.solution)
                     plan = "falls" if falls else ("infeasible" if infeasible else "balances")

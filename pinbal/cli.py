@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import signal
 import sys
 import traceback
@@ -94,7 +95,7 @@ def _notice_first_compile() -> None:
 
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
-         debug=False, support="box", friction=DEFAULT.friction):
+         debug=False, support="box", friction=DEFAULT.friction, jobs=1):
     from threadpoolctl import threadpool_limits
 
     from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
@@ -105,6 +106,8 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
     try:
         if not 0.1 < horizon <= MAX_HORIZON:
             raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
+        if jobs < 1:
+            raise InputError(f"--jobs must be at least 1, not {jobs}")
         settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
                                    friction=friction)
         body = load_body(body_name, foot_scale)
@@ -112,7 +115,7 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
             _notice_first_compile()
         with LiveLine() as live, threadpool_limits(1):  # BLAS threads only slow the tiny matrices down
             progress = None if quiet else live.line
-            run = run_push(body, push, controller, settings, progress, None if quiet else live.status)
+            run = run_push(body, push, controller, settings, progress, None if quiet else live.status, jobs)
     except (PinbalError, SolverError) as error:
         if debug:
             traceback.print_exc()
@@ -208,13 +211,16 @@ def cli(context):
 
 @cli.command()
 @_common_options
+@click.option("--jobs", type=int, default=lambda: min(2, os.cpu_count() or 1), show_default="2, or 1 on one core",
+              help="Processes that share each rung's independent solves (the same plan as on one).")
 def solve(**options):
     """Optimal balance after a push, by box-DDP (escaping local minima by continuation).
 
     Climbs a ladder of pushes (2.5 N s apart) up to --push, screening several initial guesses
     at each rung, with the joint bounds as constraints; then simulates the plan's feedback law
-    on the body with its joint stops. Seconds for small pushes, up to a few minutes for large
-    pushes on the four-link body. Progress goes to stderr (a live line on a terminal).
+    on the body with its joint stops. Progress goes to stderr (a live line on a terminal). On 2
+    cores: a second or less for most pushes, up to half a minute for the largest on the four-link
+    body with the half foot.
 
     \b
     Examples:

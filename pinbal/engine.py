@@ -99,12 +99,17 @@ SERIAL = SerialEngine()
 
 
 def _start_worker(events: multiprocessing.SimpleQueue) -> None:
-    """In a pool worker: leave interrupts to the parent (ignore Ctrl-C, which the terminal sends to
-    the whole process group; die at once on the parent's SIGTERM, not through the handler inherited
-    by fork), exit when the parent dies without stopping us (SIGKILL), compute with one BLAS thread,
-    send the tasks' events to ``events``."""
+    """In a pool worker: ``behave_as_worker``, and send the tasks' events to ``events``."""
     global _worker_events
     _worker_events = events
+    behave_as_worker()
+
+
+def behave_as_worker() -> None:
+    """In a worker process (this module's pool, ``pinbal.solve_pool``): leave interrupts to the
+    parent (ignore Ctrl-C, which the terminal sends to the whole process group; die at once on the
+    parent's SIGTERM, not through the handler inherited by fork), exit when the parent dies without
+    stopping us (SIGKILL), compute with one BLAS thread."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()

@@ -58,7 +58,8 @@ from pinbal.body import Body
 from pinbal.problem import BalanceProblem
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.simulate import falls
-from pinbal.solvers.augmented_lagrangian import solve_constrained, solve_constrained_batch, violation
+from pinbal.solve_pool import SolvePool, solve_pool
+from pinbal.solvers.augmented_lagrangian import PENALTY_START, solve_constrained, solve_constrained_batch, violation
 from pinbal.solvers.boxddp import Guess, Solution
 
 PULSE_SECONDS = 0.1
@@ -134,7 +135,9 @@ def meets_a_bound(problem: BalanceProblem, solution: Solution) -> bool:
     return bool(np.max(np.where(np.isfinite(c), c, -np.inf), initial=-np.inf) > -FEASIBLE)
 
 
-def shift_polish(problem: BalanceProblem, best: Solution, watch: Watch | None = None) -> tuple[Solution, int, int]:
+def shift_polish(
+    problem: BalanceProblem, best: Solution, watch: Watch | None = None, pool: SolvePool | None = None,
+) -> tuple[Solution, int, int]:
     """Walk the timing of a feasible balanced plan's contacts with the bounds, one knot at a time.
 
     A bound met at a single knot (on the four-link body, the knee struck straight against its
@@ -144,15 +147,27 @@ def shift_polish(problem: BalanceProblem, best: Solution, watch: Watch | None = 
     soft one lets the penalty's growth choose the knot again) and, while that is cheaper, shifts
     again; if the first step is not cheaper, it walks later instead. A plan that falls or
     breaks a bound, or meets none (nothing pins it to a knot), is returned as it is. Returns the
-    best plan, its shift in knots and the number of solves."""
+    best plan, its shift in knots and the number of the walk's solves. With a ``pool``, the first
+    steps of both directions are solved together (the later one is unused when the walk goes
+    earlier)."""
     shift, solves = 0, 0
     if any(rank(problem, best)[:2]) or not meets_a_bound(problem, best):
         return best, shift, solves
+    iterations = problem.settings.refine_iterations
+
+    def callback(step: int):
+        return _watched(watch, f"polishing: the plan shifted {shift + step:+d} knots")
+    first = {}  # the first step of each direction, from the unshifted plan
+    if pool is not None:
+        first = dict(zip((1, -1), pool.solves(problem, [shifted_guess(problem, best, step) for step in (1, -1)],
+                                              [None, None], [SHIFT_PENALTY] * 2, iterations, [callback(1), None])))
     for step in (1, -1):
         while True:
-            candidate = solve_constrained(problem, shifted_guess(problem, best, step), penalty=SHIFT_PENALTY,
-                                          max_iterations=problem.settings.refine_iterations,
-                                          callback=_watched(watch, f"polishing: the plan shifted {shift + step:+d} knots"))
+            if shift == 0 and step in first:
+                candidate = first[step]
+            else:
+                candidate = solve_constrained(problem, shifted_guess(problem, best, step), penalty=SHIFT_PENALTY,
+                                              max_iterations=iterations, callback=callback(step))
             solves += 1
             candidate_falls, infeasible, cost = rank(problem, candidate)
             if candidate_falls or infeasible or cost >= best.cost * (1.0 - IMPROVEMENT):
@@ -185,17 +200,21 @@ def warm_solve(
 
 def warm_solves(
     problem: BalanceProblem, guesses: list[Guess], starts: list[Solution | None], iterations: int,
-    callbacks: list | None = None, penalties: list[float | None] | None = None,
+    callbacks: list | None = None, penalties: list[float | None] | None = None, pool: SolvePool | None = None,
 ) -> list[Solution]:
     """``warm_solve`` of every guess with its start and callback, solved together
-    (``solve_constrained_batch``: each the same solution as alone); ``penalties[b]`` (None: the
-    default) is the first penalty of a member whose start has no multipliers."""
+    (``solve_constrained_batch``), or shared with the workers of ``pool``: each the same solution
+    as alone; ``penalties[b]`` (None: the default) is the first penalty of a member whose start
+    has no multipliers."""
     warm = [getattr(start, "multipliers", None) is not None for start in starts]
-    penalties = penalties or [None] * len(guesses)
-    return solve_constrained_batch(
-        [problem] * len(guesses), guesses, [start.multipliers if w else None for start, w in zip(starts, warm)],
-        [start.penalty if w else penalty for start, w, penalty in zip(starts, warm, penalties)],
-        max_iterations=iterations, callbacks=callbacks)
+    multipliers = [start.multipliers if w else None for start, w in zip(starts, warm)]
+    penalties = [start.penalty if w else (PENALTY_START if penalty is None else penalty)
+                 for start, w, penalty in zip(starts, warm, penalties or [None] * len(guesses))]
+    callbacks = callbacks or [None] * len(guesses)
+    if pool is not None and len(guesses) > 1:
+        return pool.solves(problem, guesses, multipliers, penalties, iterations, callbacks)
+    return solve_constrained_batch([problem] * len(guesses), guesses, multipliers, penalties,
+                                   max_iterations=iterations, callbacks=callbacks)
 
 
 Watch = Callable[[str], Callable[[int, float], None]]  # a solve's name -> the callback of its DDP iterations
@@ -210,7 +229,7 @@ NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_gu
 
 def _screen(
     problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None, watch: Watch | None = None,
-    stiff: bool = True,
+    stiff: bool = True, pool: SolvePool | None = None,
 ) -> dict[str, Solution]:
     """Every guess solved for ``screen_iterations``, together (``warm_solves``), the neighbour's
     from ``start``'s multipliers; and, if ``stiff``, the LQR plan's also from STIFF_PENALTY."""
@@ -219,7 +238,7 @@ def _screen(
         members["lqr plan, stiff"] = (guesses["lqr plan"], None, STIFF_PENALTY)
     guess_list, starts, penalties = (list(column) for column in zip(*members.values()))
     solutions = warm_solves(problem, guess_list, starts, problem.settings.screen_iterations,
-                            [_watched(watch, f"screening the {name} guess") for name in members], penalties)
+                            [_watched(watch, f"screening the {name} guess") for name in members], penalties, pool)
     return dict(zip(members, solutions))
 
 
@@ -234,17 +253,18 @@ def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float
 
 def best_of(
     problem: BalanceProblem, previous: Solution | None, explore: bool, watch: Watch | None = None,
+    pool: SolvePool | None = None,
 ) -> tuple[str, Solution, int]:
     """Screen the neighbour's guesses and the LQR (and, if ``explore``, the pulses when all
     fall), refine each one that does not fall to convergence (the best one when all fall, a few
     iterations only) and keep the best. Returns the winning seed, its solution and the number of
-    solves. ``watch`` observes every solve's iterations."""
+    solves. ``watch`` observes every solve's iterations; ``pool`` shares the screens and refines."""
     guesses = {"lqr": lqr_guess(problem), "lqr plan": lqr_plan_guess(problem)}
     if previous is not None:
         guesses.update({name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()})
-    screened = _screen(problem, guesses, previous, watch)
+    screened = _screen(problem, guesses, previous, watch, pool=pool)
     if explore and all(rank(problem, s)[0] for s in screened.values()):
-        screened.update(_screen(problem, pulse_seeds(problem), None, watch))
+        screened.update(_screen(problem, pulse_seeds(problem), None, watch, pool=pool))
     solves = len(screened)
     standing = {name: s for name, s in screened.items() if not rank(problem, s)[0]}
     if not standing:  # the caller halves the step instead; a last resort gets a few more iterations
@@ -258,18 +278,21 @@ def best_of(
     refining = [name for name, candidate in standing.items() if not candidate.converged]
     refined = warm_solves(problem, [states_guess(standing[name]) for name in refining], [standing[name] for name in refining],
                           problem.settings.refine_iterations,
-                          [_watched(watch, f"refining the {name} guess (it balances)") for name in refining])
+                          [_watched(watch, f"refining the {name} guess (it balances)") for name in refining],
+                          pool=pool)
     standing.update(zip(refining, refined))
     solves += len(refining)
     name = min(standing, key=lambda key: rank(problem, standing[key]))
     return name, standing[name], solves
 
 
-def beyond_limit(problem: BalanceProblem, previous: Solution, watch: Watch | None = None) -> tuple[str, Solution, int]:
+def beyond_limit(
+    problem: BalanceProblem, previous: Solution, watch: Watch | None = None, pool: SolvePool | None = None,
+) -> tuple[str, Solution, int]:
     """The cheap search of a rung beyond one without a plan (the module docstring)."""
     guesses = {name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()}
     guesses["lqr plan"] = lqr_plan_guess(problem)
-    screened = _screen(problem, guesses, previous, watch, stiff=False)
+    screened = _screen(problem, guesses, previous, watch, stiff=False, pool=pool)
     name = min(screened, key=lambda key: rank(problem, screened[key]))
     best = screened[name]
     if not best.converged:
@@ -310,7 +333,7 @@ def _verdict(rung: float, solution: Solution, seed: str, count: int, ranked: tup
 
 def ladder_solutions(
     body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
-    live: Callable[[str], None] | None = None,
+    live: Callable[[str], None] | None = None, pool: SolvePool | None = None,
 ) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
     """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
     accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
@@ -322,7 +345,8 @@ def ladder_solutions(
     cheap search ``beyond_limit``. A balanced rung yields its plan polished by ``shift_polish``
     and passes the unpolished one on to the next rung (the module docstring). ``progress`` gets
     a line as each rung starts and ends; ``live`` a status line at every DDP iteration (rewritten
-    in place by ``pinbal solve``)."""
+    in place by ``pinbal solve``); ``pool`` shares the rungs' screens and refines
+    (``pinbal.solve_pool``: the same plans)."""
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
     halvings, limit_passed, grid = 0, False, set(rungs)
@@ -338,11 +362,11 @@ def ladder_solutions(
             progress(f"{label}, {time.perf_counter() - started:.1f} s): {how}")
         watch = _rung_watch(live, label + ")", started)
         if limit_passed:
-            seed, found, count = beyond_limit(problem, previous, watch)
+            seed, found, count = beyond_limit(problem, previous, watch, pool)
             solution = found
         else:
-            seed, found, count = best_of(problem, previous, explore=not can_halve, watch=watch)
-            solution, shift, polish_solves = shift_polish(problem, found, watch)
+            seed, found, count = best_of(problem, previous, explore=not can_halve, watch=watch, pool=pool)
+            solution, shift, polish_solves = shift_polish(problem, found, watch, pool)
             seed, count = seed + (f", shifted {shift:+d} knots" if shift else ""), count + polish_solves
         solves += count
         ranked = rank(problem, solution)  # a non-finite trajectory falls
@@ -362,11 +386,13 @@ def ladder_solutions(
 
 def solve_push(
     body: Body, push: float, settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
-    live: Callable[[str], None] | None = None,
+    live: Callable[[str], None] | None = None, jobs: int = 1,
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
     (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``;
-    ``progress`` and ``live`` as there)."""
-    accepted = list(ladder_solutions(body, ladder(push, settings.grid_step), settings, progress, live))
+    ``progress`` and ``live`` as there), on ``jobs`` processes (``pinbal.solve_pool``: the same
+    plan as on one)."""
+    with solve_pool(body, jobs) as pool:
+        accepted = list(ladder_solutions(body, ladder(push, settings.grid_step), settings, progress, live, pool))
     _rung, problem, solution, seed, _solves = accepted[-1]
     return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))

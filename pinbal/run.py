@@ -39,14 +39,14 @@ class Run:
 
 def run_push(
     body: Body, push: float, controller: str = "ddp", settings: BalanceSettings = DEFAULT,
-    progress: Callable[[str], None] | None = None, live: Callable[[str], None] | None = None,
+    progress: Callable[[str], None] | None = None, live: Callable[[str], None] | None = None, jobs: int = 1,
 ) -> Run:
-    """Solve (ddp) or not (lqr), then simulate the controller on the nonlinear model; ``progress``
-    and ``live`` report the solve (``pinbal.optimize.ladder_solutions``)."""
+    """Solve (ddp, on ``jobs`` processes) or not (lqr), then simulate the controller on the
+    nonlinear model; ``progress`` and ``live`` report the solve (``pinbal.optimize.ladder_solutions``)."""
     started = time.perf_counter()
     check_push(push)
     if controller == "ddp":
-        optimum = solve_push(body, push, settings, progress, live)
+        optimum = solve_push(body, push, settings, progress, live, jobs)
         problem, solution = optimum.problem, optimum.solution
         gains = solution.K
         law = feedback_controller(solution.xs, solution.us, solution.K)

@@ -145,3 +145,22 @@ def test_a_first_run_says_it_compiles(monkeypatch, compiled):
     result = CliRunner().invoke(pinbal.cli.cli, ["lqr", "--body", "one_link", "--push", "1", "--horizon", "0.5"])
     assert result.exit_code == 0, result.output
     assert (pinbal.cli.FIRST_COMPILE in result.stderr) is not compiled
+
+
+def test_solve_jobs_below_one_is_one_line_and_status_2():
+    result = pinbal("solve", "--push", "5", "--jobs", "0")
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "--jobs must be at least 1" in result.stderr
+
+
+def test_solve_on_two_processes_reports_the_serial_summary():
+    """The half-foot two-link hip strategy, whose larger rungs the pool shares (pinbal.solve_pool)."""
+    summaries = []
+    for jobs in ("1", "2"):
+        result = pinbal("solve", "--body", "two_link", "--foot-scale", "0.5", "--push", "17.5", "--jobs", jobs,
+                        "--json", "-", "--quiet")
+        assert result.returncode == 0, result.stderr
+        summary = json.loads(result.stdout)
+        summary.pop("seconds")
+        summaries.append(summary)
+    assert summaries[0] == summaries[1]

@@ -1,0 +1,157 @@
+"""A rung's independent solves shared between this process and forked workers (``--jobs``).
+
+The screens of a rung and its refines (``pinbal.optimize.warm_solves``) are independent
+constrained solves of one problem. A SolvePool of J - 1 forked workers and this process take
+them one member at a time: this process from the front of the list, with the members' callbacks
+(the live line goes on), each worker from the back, handed the next one as it returns one (the
+pool's result callback), so no core waits while members remain. A member solved alone
+(``solve_constrained``) returns what it returns in its batch (``solve_constrained_batch``), so
+the ladder's plans are the serial ones, bit for bit.
+
+Batches are shared once one has taken SHARE_AFTER; until then they stay in this process, as one
+batch. A small push's solves last milliseconds: the fork (about 10 ms, and as much again while
+both processes copy the pages they write) and each member's transfer (about 2 ms) would cost
+more than they save. The first costly batch comes suddenly (on the two-link body with the half
+foot, a 3 s refine right after rungs of 0.05 s), so the test is by batch, not by rung.
+
+The workers are forked once, with the body in their memory; each rebuilds a member's problem from
+its push, settings and start state (``BalanceProblem``: the same arithmetic). They behave as the
+engine's workers (``pinbal.engine.behave_as_worker``): Ctrl-C is this process's, which terminates
+them, and they exit when it is killed. Fork is Linux's start method; elsewhere, and with
+J = 1, ``solve_pool`` gives no pool and the solves stay in this process.
+"""
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import sys
+import threading
+import time
+from collections import deque
+from typing import Callable, Iterator
+
+import numpy as np
+
+from pinbal.body import Body
+from pinbal.engine import behave_as_worker
+from pinbal.problem import BalanceProblem
+from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained, solve_constrained_batch
+from pinbal.solvers.boxddp import Guess
+
+SHARE_AFTER = 0.1  # s: batches are shared once one has taken longer
+_WORKER: dict = {}  # a worker's body and its last problem
+
+
+def _adopt(body: Body) -> None:
+    """A worker's start: ``behave_as_worker`` (Ctrl-C left to the parent, exit with it), keep the body."""
+    behave_as_worker()
+    _WORKER["body"] = body
+
+
+def _solve_member(push: float, settings, x0: np.ndarray, guess: Guess, multipliers, penalty: float,
+                  iterations: int) -> ConstrainedSolution:
+    """One member in a worker, its problem rebuilt (and kept for the rung's next members)."""
+    problem = _WORKER.get("problem")
+    if problem is None or problem.push != push or problem.settings != settings or not np.array_equal(problem.x0, x0):
+        problem = _WORKER["problem"] = BalanceProblem(_WORKER["body"], push, settings, start=x0)
+    return solve_constrained(problem, guess, multipliers, penalty, max_iterations=iterations)
+
+
+class SolvePool:
+    """``workers`` forked processes that solve members of this process's batches beside it,
+    forked at the first batch shared; ``sharing``: whether batches are shared now (module
+    docstring; True from the start shares every batch)."""
+
+    def __init__(self, body: Body, workers: int):
+        self.body, self.workers, self._pool, self.sharing = body, workers, None, False
+
+    def solves(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float],
+               iterations: int, callbacks: list[Callable | None]) -> list[ConstrainedSolution]:
+        """``solve_constrained`` of every member b (guesses[b], multipliers[b], penalties[b],
+        callbacks[b]; the workers' members without their callbacks), in order: in this process as
+        one batch until a batch has taken SHARE_AFTER, then shared."""
+        if problem.body is not self.body:
+            raise ValueError("a SolvePool solves problems of the body its workers were forked with")
+        if not self.sharing:
+            started = time.perf_counter()
+            results = solve_constrained_batch([problem] * len(guesses), guesses, multipliers, penalties,
+                                              max_iterations=iterations, callbacks=callbacks)
+            self.sharing = time.perf_counter() - started > SHARE_AFTER
+            return results
+        return self._shared(problem, guesses, multipliers, penalties, iterations, callbacks)
+
+    def _shared(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float],
+                iterations: int, callbacks: list[Callable | None]) -> list[ConstrainedSolution]:
+        """The batch's members taken one at a time by this process and the workers (module docstring)."""
+        if self._pool is None:
+            self._pool = multiprocessing.get_context("fork").Pool(self.workers, initializer=_adopt, initargs=(self.body,))
+        results: list = [None] * len(guesses)
+        front = deque(range(len(guesses)))
+        change = threading.Condition()  # guards front and state; notified as a worker's member ends
+        state = {"busy": 0, "error": None}
+
+        def hand_out() -> None:  # under ``change``: the last member left, to a worker
+            index = front.pop()
+            state["busy"] += 1
+            self._pool.apply_async(
+                _solve_member, (problem.push, problem.settings, problem.x0, guesses[index], multipliers[index],
+                                penalties[index], iterations),
+                callback=lambda solution, index=index: returned(index, solution), error_callback=failed)
+
+        def returned(index: int, solution: ConstrainedSolution) -> None:  # in the pool's result thread
+            with change:
+                results[index] = solution
+                state["busy"] -= 1
+                if front and state["error"] is None:
+                    hand_out()
+                change.notify_all()
+
+        def failed(error: BaseException) -> None:
+            with change:
+                state["error"], state["busy"] = error, state["busy"] - 1
+                change.notify_all()
+
+        with change:
+            for _ in range(min(self.workers, len(front) - 1)):  # this process keeps the first member
+                hand_out()
+        while True:
+            with change:
+                if not front or state["error"] is not None:
+                    break
+                index = front.popleft()
+            results[index] = solve_constrained(problem, guesses[index], multipliers[index], penalties[index],
+                                               max_iterations=iterations, callback=callbacks[index])
+        with change:
+            change.wait_for(lambda: state["busy"] == 0)
+        if state["error"] is not None:
+            raise state["error"]
+        return results
+
+    def close(self) -> None:
+        """Let the workers finish and exit."""
+        if self._pool is not None:
+            self._pool.close()
+            self._pool.join()
+
+    def terminate(self) -> None:
+        """Stop the workers at once (their members' results are lost)."""
+        if self._pool is not None:
+            self._pool.terminate()
+
+
+@contextlib.contextmanager
+def solve_pool(body: Body, jobs: int) -> Iterator[SolvePool | None]:
+    """A SolvePool of jobs - 1 workers for the body's ladder (None for jobs 1 or without fork):
+    closed after the ladder, terminated if it raises (Ctrl-C included)."""
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1, not {jobs}")
+    if jobs == 1 or not sys.platform.startswith("linux"):
+        yield None
+        return
+    pool = SolvePool(body, jobs - 1)
+    try:
+        yield pool
+    except BaseException:
+        pool.terminate()
+        raise
+    pool.close()

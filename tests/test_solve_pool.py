@@ -1,0 +1,97 @@
+"""``solve_push`` on two processes (``pinbal.solve_pool``) finds the serial plan, bit for bit; the
+pool's workers return their members in order, pass their errors on and stop with the ladder."""
+from __future__ import annotations
+
+import multiprocessing
+import time
+
+import numpy as np
+import pytest
+
+from pinbal.body import load_body
+from pinbal.optimize import lqr_guess, lqr_plan_guess, solve_push
+from pinbal.problem import BalanceProblem
+from pinbal.solve_pool import SHARE_AFTER, solve_pool
+from pinbal.solvers.augmented_lagrangian import PENALTY_START, solve_constrained
+from pinbal.solvers.boxddp import Guess
+
+FIELDS = ("xs", "us", "K", "multipliers")
+
+
+def identical(a, b) -> bool:
+    return all(np.array_equal(getattr(a, name), getattr(b, name)) for name in FIELDS) and a.cost == b.cost
+
+
+@pytest.mark.parametrize("body_name, foot, push", [
+    ("four_link", 0.5, 10.0),  # five screens, three refines, the polish's two first steps
+    ("two_link", 0.5, 17.5),  # the hip strategy: a rung that falls, halved
+])
+def test_two_processes_find_the_serial_plan_bit_for_bit(body_name, foot, push):
+    body = load_body(body_name, foot)
+    serial, shared = solve_push(body, push), solve_push(body, push, jobs=2)
+    assert identical(serial.solution, shared.solution)
+    assert (serial.seed, serial.solves) == (shared.seed, shared.solves)
+
+
+def test_the_workers_members_come_back_in_order_as_solved_alone():
+    body = load_body("two_link")
+    problem = BalanceProblem(body, 12.5)
+    guesses = [lqr_guess(problem), lqr_plan_guess(problem), lqr_plan_guess(problem), lqr_guess(problem)]
+    penalties = [PENALTY_START, PENALTY_START, 1e3, 1e2]
+    with solve_pool(body, 3) as pool:
+        pool.sharing = True  # from the first batch
+        shared = pool.solves(problem, guesses, [None] * 4, penalties, 40, [None] * 4)
+    alone = [solve_constrained(problem, g, None, p, max_iterations=40) for g, p in zip(guesses, penalties)]
+    assert all(identical(a, b) for a, b in zip(alone, shared))
+    assert len({a.cost for a in alone}) > 1  # the members differ, so an order mix-up would show
+
+
+def test_a_workers_error_reaches_the_caller():
+    body = load_body("two_link")
+    problem = BalanceProblem(body, 5.0)
+    bad = Guess(us=np.zeros((3, 2)))  # the wrong horizon: the solve raises
+    with pytest.raises(ValueError) as alone:
+        solve_constrained(problem, bad, None, PENALTY_START, max_iterations=10)
+    with solve_pool(body, 2) as pool:
+        pool.sharing = True
+        with pytest.raises(ValueError) as shared:  # the last member is a worker's
+            pool.solves(problem, [lqr_guess(problem), bad], [None] * 2, [PENALTY_START] * 2, 10, [None] * 2)
+        assert str(shared.value) == str(alone.value)
+        with pytest.raises(ValueError, match="body its workers were forked with"):
+            other = BalanceProblem(load_body("one_link"), 5.0)
+            pool.solves(other, [lqr_guess(other)] * 2, [None] * 2, [PENALTY_START] * 2, 10, [None] * 2)
+
+
+def test_the_workers_stop_when_the_ladder_raises():
+    body = load_body("one_link")
+    problem = BalanceProblem(body, 2.5)
+    with pytest.raises(KeyboardInterrupt):
+        with solve_pool(body, 2) as pool:
+            pool.sharing = True
+            pool.solves(problem, [lqr_guess(problem)] * 2, [None] * 2, [PENALTY_START] * 2, 5, [None] * 2)
+            workers = multiprocessing.active_children()  # forked at the first batch
+            assert workers
+            raise KeyboardInterrupt
+    assert not any(worker.is_alive() for worker in workers)
+
+
+def test_batches_are_shared_once_one_took_share_after():
+    body = load_body("four_link", 0.5)
+    small, large = BalanceProblem(body, 2.5), BalanceProblem(body, 10.0)
+    with solve_pool(body, 2) as pool:
+        pool.solves(small, [lqr_guess(small)] * 2, [None] * 2, [PENALTY_START] * 2, 3, [None] * 2)
+        assert not pool.sharing and not multiprocessing.active_children()  # milliseconds: kept here
+        started = time.perf_counter()
+        pool.solves(large, [lqr_plan_guess(large)] * 3, [None] * 3, [PENALTY_START] * 3, 15, [None] * 3)
+        assert time.perf_counter() - started > SHARE_AFTER and pool.sharing
+        pool.solves(small, [lqr_guess(small)] * 2, [None] * 2, [PENALTY_START] * 2, 3, [None] * 2)
+        assert multiprocessing.active_children()  # the next batch is shared
+
+
+def test_one_job_is_no_pool_and_zero_is_refused():
+    body = load_body("one_link")
+    with solve_pool(body, 1) as pool:
+        assert pool is None
+    with pytest.raises(ValueError, match="at least 1"):
+        with solve_pool(body, 0):
+            pass
