@@ -161,3 +161,24 @@ def test_workers_exit_when_pinbal_is_killed(tmp_path):
     before = snapshot(out)
     time.sleep(1.5)
     assert snapshot(out) == before, "files changed after the workers exited"
+
+
+def test_ctrl_c_stops_a_shared_solve_and_its_workers(tmp_path):
+    """``pinbal solve --jobs 2`` (pinbal.solve_pool): Ctrl-C to the process group while a worker
+    shares a rung's solves; pinbal says so, exits 130, and the worker is gone."""
+    with open(tmp_path / "stderr", "w") as stream:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "pinbal.cli", "solve", "--body", "two_link", "--foot-scale", "0.5", "--push", "-20",
+             "--jobs", "2", "--quiet"], stdout=subprocess.DEVNULL, stderr=stream, start_new_session=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while not (workers := children(process.pid)):
+        assert process.poll() is None and time.monotonic() < deadline, "the solve ended before it shared a batch"
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGINT)
+    assert process.wait(timeout=30) == 128 + signal.SIGINT
+    assert "pinbal: interrupted" in (tmp_path / "stderr").read_text()
+    deadline = time.monotonic() + 5
+    while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not kill_survivors(workers), "a worker outlived the interrupted solve"
