@@ -191,22 +191,28 @@ class PoolEngine(Engine):
                 self.on_event(event)
 
     def stop(self) -> None:
-        """Cancel the queued tasks and kill the running ones (left alone, the pool would wait for them)."""
-        workers = list(self.pool._processes.values())  # no public handle on them before Python 3.14
-        manager = self.pool._executor_manager_thread
-        self.pool.shutdown(wait=False, cancel_futures=True)
-        for worker in workers:
-            worker.terminate()
-        for worker in workers:
-            worker.join()
-        if manager is not None:  # else its exit races the interpreter's (EBADF on its wake-up pipe)
-            manager.join(timeout=5)
+        """Cancel the queued tasks and kill the running ones (``stop_executor``)."""
+        stop_executor(self.pool)
         self.queue.close()
 
     def close(self) -> None:
         """Shut the pool down."""
         self.pool.shutdown()
         self.queue.close()
+
+
+def stop_executor(pool: ProcessPoolExecutor) -> None:
+    """Cancel a process pool's queued tasks and kill its running ones (left alone, the pool would
+    wait for them)."""
+    workers = list(pool._processes.values())  # no public handle on them before Python 3.14
+    manager = pool._executor_manager_thread
+    pool.shutdown(wait=False, cancel_futures=True)
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join()
+    if manager is not None:  # else its exit races the interpreter's (EBADF on its wake-up pipe)
+        manager.join(timeout=5)
 
 
 @contextmanager

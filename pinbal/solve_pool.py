@@ -4,7 +4,7 @@ The screens of a rung and its refines (``pinbal.optimize.warm_solves``) are inde
 constrained solves of one problem. A SolvePool of J - 1 forked workers and this process take
 them one member at a time: this process from the front of the list, with the members' callbacks
 (the live line goes on), each worker from the back, handed the next one as it returns one (the
-pool's result callback), so no core waits while members remain. A member solved alone
+future's callback), so no core waits while members remain. A member solved alone
 (``solve_constrained``) returns what it returns in its batch (``solve_constrained_batch``), so
 the ladder's plans are the serial ones, bit for bit.
 
@@ -17,8 +17,9 @@ foot, a 3 s refine right after rungs of 0.05 s), so the test is by batch, not by
 The workers are forked once, with the body in their memory; each rebuilds a member's problem from
 its push, settings and start state (``BalanceProblem``: the same arithmetic). They behave as the
 engine's workers (``pinbal.engine.behave_as_worker``): Ctrl-C is this process's, which terminates
-them, and they exit when it is killed. Fork is Linux's start method; elsewhere, and with
-J = 1, ``solve_pool`` gives no pool and the solves stay in this process.
+them, and they exit when it is killed. A worker that dies (killed, out of memory) ends the solve
+with a PinbalError that says so. Fork is Linux's start method; elsewhere, and with J = 1,
+``solve_pool`` gives no pool and the solves stay in this process.
 """
 from __future__ import annotations
 
@@ -28,12 +29,15 @@ import sys
 import threading
 import time
 from collections import deque
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterator
 
 import numpy as np
 
 from pinbal.body import Body
-from pinbal.engine import behave_as_worker
+from pinbal.engine import behave_as_worker, stop_executor
+from pinbal.errors import PinbalError
 from pinbal.problem import BalanceProblem
 from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained, solve_constrained_batch
 from pinbal.solvers.boxddp import Guess
@@ -84,7 +88,8 @@ class SolvePool:
                 iterations: int, callbacks: list[Callable | None]) -> list[ConstrainedSolution]:
         """The batch's members taken one at a time by this process and the workers (module docstring)."""
         if self._pool is None:
-            self._pool = multiprocessing.get_context("fork").Pool(self.workers, initializer=_adopt, initargs=(self.body,))
+            self._pool = ProcessPoolExecutor(self.workers, multiprocessing.get_context("fork"), initializer=_adopt,
+                                             initargs=(self.body,))
         results: list = [None] * len(guesses)
         front = deque(range(len(guesses)))
         change = threading.Condition()  # guards front and state; notified as a worker's member ends
@@ -93,22 +98,19 @@ class SolvePool:
         def hand_out() -> None:  # under ``change``: the last member left, to a worker
             index = front.pop()
             state["busy"] += 1
-            self._pool.apply_async(
-                _solve_member, (problem.push, problem.settings, problem.x0, guesses[index], multipliers[index],
-                                penalties[index], iterations),
-                callback=lambda solution, index=index: returned(index, solution), error_callback=failed)
+            self._pool.submit(_solve_member, problem.push, problem.settings, problem.x0, guesses[index],
+                              multipliers[index], penalties[index], iterations).add_done_callback(
+                lambda future, index=index: returned(index, future))
 
-        def returned(index: int, solution: ConstrainedSolution) -> None:  # in the pool's result thread
+        def returned(index: int, future: Future) -> None:  # in the executor's thread (``change`` is re-entrant)
             with change:
-                results[index] = solution
                 state["busy"] -= 1
-                if front and state["error"] is None:
-                    hand_out()
-                change.notify_all()
-
-        def failed(error: BaseException) -> None:
-            with change:
-                state["error"], state["busy"] = error, state["busy"] - 1
+                if future.exception() is not None:
+                    state["error"] = future.exception()
+                else:
+                    results[index] = future.result()
+                    if front and state["error"] is None:
+                        hand_out()
                 change.notify_all()
 
         with change:
@@ -123,6 +125,9 @@ class SolvePool:
                                                max_iterations=iterations, callback=callbacks[index])
         with change:
             change.wait_for(lambda: state["busy"] == 0)
+        if isinstance(state["error"], BrokenProcessPool):
+            raise PinbalError(f"a worker process of --jobs died ({state['error']}); run with --jobs 1 to solve "
+                              "in one process") from state["error"]
         if state["error"] is not None:
             raise state["error"]
         return results
@@ -130,13 +135,12 @@ class SolvePool:
     def close(self) -> None:
         """Let the workers finish and exit."""
         if self._pool is not None:
-            self._pool.close()
-            self._pool.join()
+            self._pool.shutdown()
 
     def terminate(self) -> None:
         """Stop the workers at once (their members' results are lost)."""
         if self._pool is not None:
-            self._pool.terminate()
+            stop_executor(self._pool)
 
 
 @contextlib.contextmanager

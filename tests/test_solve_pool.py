@@ -1,14 +1,19 @@
 """``solve_push`` on two processes (``pinbal.solve_pool``) finds the serial plan, bit for bit; the
-pool's workers return their members in order, pass their errors on and stop with the ladder."""
+pool's workers return their members in order, pass their errors on (a dead worker's as a PinbalError)
+and stop with the ladder."""
 from __future__ import annotations
 
 import multiprocessing
+import os
+import signal
+import threading
 import time
 
 import numpy as np
 import pytest
 
 from pinbal.body import load_body
+from pinbal.errors import PinbalError
 from pinbal.optimize import lqr_guess, lqr_plan_guess, solve_push
 from pinbal.problem import BalanceProblem
 from pinbal.solve_pool import SHARE_AFTER, solve_pool
@@ -60,6 +65,27 @@ def test_a_workers_error_reaches_the_caller():
         with pytest.raises(ValueError, match="body its workers were forked with"):
             other = BalanceProblem(load_body("one_link"), 5.0)
             pool.solves(other, [lqr_guess(other)] * 2, [None] * 2, [PENALTY_START] * 2, 10, [None] * 2)
+
+
+def test_a_worker_that_dies_ends_the_batch_with_a_pinbal_error():
+    body = load_body("two_link", 0.5)
+    problem = BalanceProblem(body, 20.0)
+    guesses = [lqr_plan_guess(problem)] * 2  # 500 iterations that never meet the bounds: seconds each
+    with solve_pool(body, 2) as pool:
+        pool.sharing = True
+
+        def kill_the_worker():
+            deadline = time.monotonic() + 30
+            while not multiprocessing.active_children() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            time.sleep(0.2)
+            for worker in multiprocessing.active_children():
+                os.kill(worker.pid, signal.SIGKILL)
+        killer = threading.Thread(target=kill_the_worker)
+        killer.start()
+        with pytest.raises(PinbalError, match="worker process of --jobs died"):
+            pool.solves(problem, guesses, [None] * 2, [PENALTY_START] * 2, 500, [None] * 2)
+        killer.join()
 
 
 def test_the_workers_stop_when_the_ladder_raises():
