@@ -44,7 +44,8 @@ not, then cost.
 
 The screens of a rung, and its refines, are independent solves of one problem: each set is solved
 as one batch (``warm_solves``, ``pinbal.solvers.augmented_lagrangian.solve_constrained_batch``),
-every solution the same as alone.
+or, given a pool (``pinbal.solve_pool``: ``pinbal solve --jobs``), shared with forked workers;
+every solution is the same as alone.
 """
 from __future__ import annotations
 
@@ -147,9 +148,9 @@ def shift_polish(
     soft one lets the penalty's growth choose the knot again) and, while that is cheaper, shifts
     again; if the first step is not cheaper, it walks later instead. A plan that falls or
     breaks a bound, or meets none (nothing pins it to a knot), is returned as it is. Returns the
-    best plan, its shift in knots and the number of the walk's solves. With a ``pool``, the first
-    steps of both directions are solved together (the later one is unused when the walk goes
-    earlier)."""
+    best plan, its shift in knots and the number of the walk's solves. With a ``pool`` that shares
+    its batches, the first steps of both directions are solved together (the later one is unused
+    when the walk goes earlier)."""
     shift, solves = 0, 0
     if any(rank(problem, best)[:2]) or not meets_a_bound(problem, best):
         return best, shift, solves
@@ -158,7 +159,7 @@ def shift_polish(
     def callback(step: int):
         return _watched(watch, f"polishing: the plan shifted {shift + step:+d} knots")
     first = {}  # the first step of each direction, from the unshifted plan
-    if pool is not None:
+    if pool is not None and pool.sharing:
         first = dict(zip((1, -1), pool.solves(problem, [shifted_guess(problem, best, step) for step in (1, -1)],
                                               [None, None], [SHIFT_PENALTY] * 2, iterations, [callback(1), None])))
     for step in (1, -1):
