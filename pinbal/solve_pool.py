@@ -39,6 +39,7 @@ from pinbal.body import Body
 from pinbal.engine import behave_as_worker, stop_executor
 from pinbal.errors import PinbalError
 from pinbal.problem import BalanceProblem
+from pinbal.settings import BalanceSettings
 from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained, solve_constrained_batch
 from pinbal.solvers.boxddp import Guess
 
@@ -52,7 +53,7 @@ def _adopt(body: Body) -> None:
     _WORKER["body"] = body
 
 
-def _solve_member(push: float, settings, x0: np.ndarray, guess: Guess, multipliers, penalty: float,
+def _solve_member(push: float, settings: BalanceSettings, x0: np.ndarray, guess: Guess, multipliers, penalty: float,
                   iterations: int) -> ConstrainedSolution:
     """One member in a worker, its problem rebuilt (and kept for the rung's next members)."""
     problem = _WORKER.get("problem")
@@ -116,13 +117,18 @@ class SolvePool:
         with change:
             for _ in range(min(self.workers, len(front) - 1)):  # this process keeps the first member
                 hand_out()
-        while True:
+        try:
+            while True:
+                with change:
+                    if not front or state["error"] is not None:
+                        break
+                    index = front.popleft()
+                results[index] = solve_constrained(problem, guesses[index], multipliers[index], penalties[index],
+                                                   max_iterations=iterations, callback=callbacks[index])
+        except BaseException:  # this process's member raised: hand the workers nothing more of the batch
             with change:
-                if not front or state["error"] is not None:
-                    break
-                index = front.popleft()
-            results[index] = solve_constrained(problem, guesses[index], multipliers[index], penalties[index],
-                                               max_iterations=iterations, callback=callbacks[index])
+                front.clear()
+            raise
         with change:
             change.wait_for(lambda: state["busy"] == 0)
         if isinstance(state["error"], BrokenProcessPool):
