@@ -212,7 +212,9 @@ def cli(context):
 @cli.command()
 @_common_options
 @click.option("--jobs", type=int, default=lambda: min(2, os.cpu_count() or 1), show_default="2, or 1 on one core",
-              help="Processes that share each rung's independent solves (the same plan as on one).")
+              help="Processes that share each rung's independent solves (the same plan as on one). A rung's "
+                   "batches hold two to five solves (more only when every guess falls), so more than 5 seldom "
+                   "helps; measured on 2 cores only.")
 def solve(**options):
     """Optimal balance after a push, by box-DDP (escaping local minima by continuation).
 
