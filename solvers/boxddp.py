@@ -77,6 +77,7 @@ from pinbal.solvers.batch import lockstep
 from pinbal.solvers.errors import SolverError
 from pinbal.solvers.qp import (
     InfeasibleQP,
+    box_workspace,
     cholesky,
     cholesky_solve,
     constrained_gain,
@@ -207,29 +208,35 @@ class _NotPositiveDefinite(Exception):
 
 @njit(cache=True, inline="always")
 def _add_transposed_product(base, a, b, out, i):
-    """out = base[i] + a[i]' b, matrices (the Q terms of knot i)."""
+    """out = base[i] + a[i]' b, matrices (the Q terms of knot i). Each sum runs in the order of c,
+    as a dot product would; the inner loop runs across the row's independent sums (so the
+    additions of one sum do not wait on each other: the same arithmetic, faster)."""
     for r in range(a.shape[2]):
         for col in range(b.shape[1]):
-            s = base[i, r, col]
-            for c in range(a.shape[1]):
-                s += a[i, c, r] * b[c, col]
-            out[r, col] = s
+            out[r, col] = base[i, r, col]
+        for c in range(a.shape[1]):
+            weight = a[i, c, r]
+            for col in range(b.shape[1]):
+                out[r, col] += weight * b[c, col]
 
 
 @njit(cache=True, inline="always")
 def _add_transposed_times_vector(base, a, b, out, i):
-    """out = base[i] + a[i]' b for a vector b (numba's inlining types both branches of an ndim test)."""
+    """out = base[i] + a[i]' b for a vector b (numba's inlining types both branches of an ndim test);
+    each sum in the order of c, the inner loop across the sums (``_add_transposed_product``)."""
     for r in range(a.shape[2]):
-        s = base[i, r]
-        for c in range(a.shape[1]):
-            s += a[i, c, r] * b[c]
-        out[r] = s
+        out[r] = base[i, r]
+    for c in range(a.shape[1]):
+        weight = b[c]
+        for r in range(a.shape[2]):
+            out[r] += a[i, c, r] * weight
 
 
 @njit(cache=True, inline="always")
 def _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux):
     """Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K (symmetrised), k = k[i] and
-    K = K[i], into Vx[i] and Vxx[i]; adds (k'Qu, k'Quu k) to dv. quu_k_qu, quu_K_qux: work arrays."""
+    K = K[i], into Vx[i] and Vxx[i]; adds (k'Qu, k'Quu k) to dv. quu_k_qu, quu_K_qux: work arrays.
+    Each sum in the order of c, the inner loops across independent sums (``_add_transposed_product``)."""
     nx, nu = len(qx), len(qu)
     for a in range(nu):
         s = 0.0
@@ -239,20 +246,23 @@ def _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_q
         dv[1] += k[i, a] * s
         quu_k_qu[a] = s + qu[a]
         for b in range(nx):
-            s = qux[a, b]
-            for c in range(nu):
-                s += quu[a, c] * K[i, c, b]
-            quu_K_qux[a, b] = s
-    for a in range(nx):
-        s = qx[a]
+            quu_K_qux[a, b] = qux[a, b]
         for c in range(nu):
-            s += K[i, c, a] * quu_k_qu[c] + qux[c, a] * k[i, c]
-        Vx[i, a] = s
+            weight = quu[a, c]
+            for b in range(nx):
+                quu_K_qux[a, b] += weight * K[i, c, b]
+    for a in range(nx):
+        Vx[i, a] = qx[a]
+    for c in range(nu):
+        for a in range(nx):
+            Vx[i, a] += K[i, c, a] * quu_k_qu[c] + qux[c, a] * k[i, c]
+    for a in range(nx):
         for b in range(nx):
-            s = qxx[a, b]
-            for c in range(nu):
-                s += K[i, c, a] * quu_K_qux[c, b] + qux[c, a] * K[i, c, b]
-            Vxx[i, a, b] = s
+            Vxx[i, a, b] = qxx[a, b]
+        for c in range(nu):
+            gain, cross = K[i, c, a], qux[c, a]
+            for b in range(nx):
+                Vxx[i, a, b] += gain * quu_K_qux[c, b] + cross * K[i, c, b]
     for a in range(nx):
         for b in range(a):
             s = 0.5 * (Vxx[i, a, b] + Vxx[i, b, a])
@@ -263,23 +273,26 @@ def _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_q
 @njit(cache=True, inline="always")
 def _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux):
     """The Q terms of knot i (the module docstring) from the next knot's Vx, Vxx: Vx' = Vx + Vxx d
-    into vx_next, Vxx [fx fu] into vf_x, vf_u (work arrays), then qx, qu, qxx, quu, qux."""
+    into vx_next, Vxx [fx fu] into vf_x, vf_u (work arrays), then qx, qu, qxx, quu, qux. Each sum in
+    the order of its index, the inner loops across independent sums (``_add_transposed_product``)."""
     nx, nu = lx.shape[1], lu.shape[1]
     for a in range(nx):
-        s = Vx[i + 1, a]
+        vx_next[a] = Vx[i + 1, a]
+    for b in range(nx):
+        gap = gaps[i, b]
+        for a in range(nx):
+            vx_next[a] += Vxx[i + 1, a, b] * gap
+    for a in range(nx):
         for b in range(nx):
-            s += Vxx[i + 1, a, b] * gaps[i, b]
-        vx_next[a] = s
-        for b in range(nx):
-            s = 0.0
-            for c in range(nx):
-                s += Vxx[i + 1, a, c] * fx[i, c, b]
-            vf_x[a, b] = s
+            vf_x[a, b] = 0.0
         for b in range(nu):
-            s = 0.0
-            for c in range(nx):
-                s += Vxx[i + 1, a, c] * fu[i, c, b]
-            vf_u[a, b] = s
+            vf_u[a, b] = 0.0
+        for c in range(nx):
+            weight = Vxx[i + 1, a, c]
+            for b in range(nx):
+                vf_x[a, b] += weight * fx[i, c, b]
+            for b in range(nu):
+                vf_u[a, b] += weight * fu[i, c, b]
     _add_transposed_times_vector(lx, fx, vx_next, qx, i)  # Qx = lx + fx' Vx'
     _add_transposed_product(lxx, fx, vf_x, qxx, i)  # Qxx = lxx + fx' Vxx fx
     _add_transposed_times_vector(lu, fu, vx_next, qu, i)  # Qu = lu + fu' Vx'
@@ -288,27 +301,28 @@ def _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x
 
 
 @njit(cache=True, inline="always")
-def _feedback_gain(clamped, gains, quu_reg, qux, K, i):
+def _feedback_gain(clamped, gains, quu_reg, qux, K, i, rows, factor, rhs_work):
     """K[i] = -Quu_ff^-1 Qux_f on the free rows, zero on the clamped ones (Quu_ff: the free block of
-    quu_reg = Quu + mu I); ``gains`` holds (Quu + mu I)^-1 [Qu Qux], the all-free case."""
+    quu_reg = Quu + mu I); ``gains`` holds (Quu + mu I)^-1 [Qu Qux], the all-free case. rows (nu,),
+    factor (nu, nu), rhs_work (nu, nx): work arrays."""
     nu, nx = qux.shape
     free = 0
     for a in range(nu):
         if not clamped[a]:
+            rows[free] = a
             free += 1
     for a in range(nu):
         for b in range(nx):
             K[i, a, b] = -gains[a, 1 + b] if free == nu else 0.0
     if 0 < free < nu:
-        _free_rows_gain(clamped, quu_reg, qux, K[i])
+        _free_rows_gain(rows[:free], quu_reg, qux, K[i], factor, rhs_work[:free])
 
 
 @njit(cache=True)
-def _free_rows_gain(clamped, quu_reg, qux, K):
-    """K_f = -Quu_ff^-1 Qux_f on the free rows (some rows clamped), into K."""
-    free = np.flatnonzero(~clamped)
+def _free_rows_gain(free, quu_reg, qux, K, free_factor, rhs):
+    """K_f = -Quu_ff^-1 Qux_f on the free rows ``free`` (some rows clamped), into K; free_factor,
+    rhs (len(free), nx): work arrays."""
     m, nx = len(free), qux.shape[1]
-    free_factor, rhs = np.empty((m, m)), np.empty((m, nx))
     for a in range(m):
         for b in range(nx):
             rhs[a, b] = qux[free[a], b]
@@ -363,6 +377,7 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
     quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
     side, z = np.empty(nu, dtype=np.int64), np.empty(nu)
     clamped = np.empty(nu, dtype=np.bool_)
+    box_work, gain_rows, gain_rhs = box_workspace(nu), np.empty(nu, dtype=np.int64), np.empty((nu, nx))
     for i in range(start, -1, -1):
         if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qxx, quu, qux, quu_reg,
                             gains, vx_next, vf_x, vf_u, factor, all_rows):
@@ -376,13 +391,13 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
         if fixed and i == start:
             for a in range(nu):
                 clamped[a] = fixed_clamped[a]
-        elif not inside and not (kkt_point(quu_reg, qu, side, lower[i], upper[i], k[i], z) or
-                                 kkt_by_enumeration(quu_reg, qu, lower[i], upper[i], k[i], z, side)):
+        elif not inside and not (kkt_point(quu_reg, qu, side, lower[i], upper[i], k[i], z, box_work) or
+                                 kkt_by_enumeration(quu_reg, qu, lower[i], upper[i], k[i], z, side, box_work)):
             return i
         else:
             for a in range(nu):
                 clamped[a] = False if inside else side[a] != 0
-        _feedback_gain(clamped, gains, quu_reg, qux, K, i)
+        _feedback_gain(clamped, gains, quu_reg, qux, K, i, gain_rows, factor, gain_rhs)
         _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux)
     return _DONE
 

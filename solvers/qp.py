@@ -83,24 +83,33 @@ def cholesky_solve(factor, b):
 
 
 @njit(cache=True)
-def kkt_point(hessian, gradient, side, lower, upper, k, z):
+def box_workspace(n):
+    """The work arrays of ``kkt_point`` and ``kkt_by_enumeration`` for n rows: row indices, a
+    right-hand side and a factor (allocated once by a caller that solves many QPs)."""
+    return np.empty(n, dtype=np.int64), np.empty((n, 1)), np.empty((n, n))
+
+
+@njit(cache=True)
+def kkt_point(hessian, gradient, side, lower, upper, k, z, work):
     """Fill k, z with the KKT point of the active set ``side`` (-1 lower, +1 upper, 0 free); False
     when it violates the KKT conditions (a free row outside the box, a multiplier of the wrong
-    sign) or H_ff is not numerically positive definite."""
+    sign) or H_ff is not numerically positive definite. ``work``: ``box_workspace(n)``."""
     n = len(gradient)
-    free = np.flatnonzero(side == 0)
+    rows, rhs_work, factor = work
+    m = 0
     for i in range(n):
         k[i] = upper[i] if side[i] > 0 else (lower[i] if side[i] < 0 else 0.0)
-    m = len(free)
+        if side[i] == 0:
+            rows[m] = i
+            m += 1
     if m > 0:
-        rhs = np.empty((m, 1))
+        free, rhs = rows[:m], rhs_work[:m]
         for a in range(m):
             s = gradient[free[a]]
             for j in range(n):
                 if side[j] != 0:
                     s += hessian[free[a], j] * k[j]
             rhs[a, 0] = s
-        factor = np.empty((m, m))
         if not cholesky(hessian, free, factor):
             return False
         cholesky_solve(factor, rhs)
@@ -123,11 +132,11 @@ def kkt_point(hessian, gradient, side, lower, upper, k, z):
 
 
 @njit(cache=True)
-def kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side):
+def kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side, work):
     """Try every active set but the all-free one (the unconstrained minimiser's, tried first by
     the callers) and fill k, z and ``side`` (-1 lower, +1 upper, 0 free per row) with the first
     whose KKT point passes ``kkt_point``; False when there are more than ENUMERATED_ROWS rows or
-    no set passes."""
+    no set passes. ``work``: ``box_workspace(n)``."""
     n = len(gradient)
     if n > ENUMERATED_ROWS:
         return False
@@ -139,7 +148,7 @@ def kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side):
         for i in range(n):
             side[i] = rest % 3 - 1  # base-3 digit 0, 1, 2 -> lower, free, upper
             rest //= 3
-        if kkt_point(hessian, gradient, side, lower, upper, k, z):
+        if kkt_point(hessian, gradient, side, lower, upper, k, z, work):
             return True
     return False
 
@@ -157,7 +166,7 @@ def solve_box_qp(
     n = len(gradient)
     k, z, side = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
     hessian, gradient, lower, upper = (np.ascontiguousarray(a, dtype=float) for a in (hessian, gradient, lower, upper))
-    if kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side):
+    if kkt_by_enumeration(hessian, gradient, lower, upper, k, z, side, box_workspace(n)):
         return BoxQPSolution(k=k, z=z, clamped=side != 0)
     return solve_box_qp_proxsuite(hessian, gradient, lower, upper, warm_start)
 
@@ -167,7 +176,7 @@ def _on_active_set(hessian, gradient, side, lower, upper) -> BoxQPSolution | Non
     n = len(gradient)
     k, z = np.empty(n), np.empty(n)
     hessian, gradient, lower, upper = (np.ascontiguousarray(a, dtype=float) for a in (hessian, gradient, lower, upper))
-    if not kkt_point(hessian, gradient, np.asarray(side, dtype=np.int64), lower, upper, k, z):
+    if not kkt_point(hessian, gradient, np.asarray(side, dtype=np.int64), lower, upper, k, z, box_workspace(n)):
         return None
     return BoxQPSolution(k=k, z=z, clamped=side != 0)
 
