@@ -9,6 +9,7 @@ The joint bounds are constraints of the optimization (``pinbal.problem``), not t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -26,13 +27,13 @@ class Criterion:
     velocity_weight: float = 0.0
     torque_weight: float = TORQUE_WEIGHT
 
-    @property
+    @cached_property
     def state_weights(self) -> np.ndarray:
         """Diagonal of Q in L = x'Qx + u'Ru."""
         n = self.joints
         return self.dt * np.concatenate((np.full(n, self.angle_weight), np.full(n, self.velocity_weight)))
 
-    @property
+    @cached_property
     def torque_weights(self) -> np.ndarray:
         """Diagonal of R in L = x'Qx + u'Ru."""
         return np.full(self.joints, self.dt * self.torque_weight)

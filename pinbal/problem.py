@@ -19,6 +19,7 @@ the solver.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from pinbal.body import Body
 from pinbal.compiled_contact import rollout
@@ -124,9 +125,8 @@ class BalanceProblem:
     def constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
         """c (N+1, 2n) of the bounds (module docstring); knot 0 has none (-inf). Of stacked
         trajectories (B, N+1, 2n) too: c (B, N+1, 2n) (``batch_constraints``)."""
-        q = xs[..., : self.body.nq]
-        c = np.concatenate((q - self.q_upper, self.q_lower - q), axis=-1)
-        c[..., 0, :] = -np.inf
+        c = np.empty(xs.shape[:-1] + (2 * self.body.nq,))
+        _bounds(self.q_lower, self.q_upper, xs.reshape(-1, *xs.shape[-2:]), c.reshape(-1, *c.shape[-2:]))
         return c
 
     def constraint_jacobians(self, xs: np.ndarray, us: np.ndarray):
@@ -139,3 +139,18 @@ class BalanceProblem:
 
     batch_constraints = constraints  # the solver's batched hooks (pinbal.solvers.augmented_lagrangian)
     batch_constraint_jacobians = constraint_jacobians
+
+
+@njit(cache=True)
+def _bounds(q_lower, q_upper, xs, c):
+    """c[b, i] = (q - q_upper, q_lower - q) of xs[b, i] = (q, v), and -inf at knot 0, for stacked
+    trajectories xs (B, N+1, 2n) (compiled: numpy's operations on the n-wide columns cost ten times
+    more)."""
+    n = len(q_lower)
+    for b in range(xs.shape[0]):
+        for j in range(2 * n):
+            c[b, 0, j] = -np.inf
+        for i in range(1, xs.shape[1]):
+            for j in range(n):
+                c[b, i, j] = xs[b, i, j] - q_upper[j]
+                c[b, i, n + j] = q_lower[j] - xs[b, i, j]

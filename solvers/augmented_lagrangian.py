@@ -67,6 +67,7 @@ class _Augmented:
 
     def __init__(self, problem: Problem, multipliers: np.ndarray, penalty: float):
         self.problem, self.multipliers, self.penalty = problem, multipliers, penalty
+        self.multipliers_squared = np.sum(multipliers[None] ** 2, axis=(1, 2))[0]  # sum lambda^2, of every trial's J_rho
         self.x0, self.horizon = problem.x0, problem.horizon
         self.u_lower, self.u_upper = problem.u_lower, problem.u_upper
         self.step = problem.step  # the constraints leave the dynamics alone (bound once: the rollouts' inner call)
@@ -134,7 +135,8 @@ def _augmented_costs(members: list[_Augmented], xs: np.ndarray, us: np.ndarray) 
     problem = members[0].problem
     multipliers, penalty = _weights(members)
     shifted = np.maximum(_shifted(problem, multipliers, penalty, xs, us), 0.0)
-    term = (np.sum(shifted**2, axis=(1, 2)) - np.sum(multipliers**2, axis=(1, 2))) / (2.0 * penalty[:, 0, 0])
+    squared = np.array([member.multipliers_squared for member in members])
+    term = (np.sum(shifted**2, axis=(1, 2)) - squared) / (2.0 * penalty[:, 0, 0])
     return [float(cost) + float(t) for cost, t in zip(_stacked(problem, "cost", xs, us), term)]
 
 
@@ -147,8 +149,7 @@ def _augmented_derivatives(members: list[_Augmented], xs: np.ndarray, us: np.nda
     shifted = _shifted(problem, multipliers, penalty, xs, us)
     mu, active = np.maximum(shifted, 0.0), penalty * (shifted > 0.0)
     cx, cu = _stacked(problem, "constraint_jacobians", xs, us)
-    grad_x = np.einsum("bkmx,bkm->bkx", cx, mu)
-    hess_x = np.einsum("bkmx,bkm,bkmy->bkxy", cx, active, cx)
+    grad_x, hess_x = _state_terms(cx, mu, active)
     lx, lxx, lu, luu, lux = d.lx + grad_x[:, :-1], d.lxx + hess_x[:, :-1], d.lu, d.luu, d.lux
     if cu is not None:
         lu = lu + np.einsum("bkmu,bkm->bku", cu, mu[:, :-1])
@@ -159,6 +160,19 @@ def _augmented_derivatives(members: list[_Augmented], xs: np.ndarray, us: np.nda
                           terminal_lx=d.terminal_lx + grad_x[:, -1], terminal_lxx=d.terminal_lxx + hess_x[:, -1],
                           control_constraints=d.control_constraints)
     return [_member(stacked, b) for b in range(len(members))]
+
+
+def _state_terms(cx: np.ndarray, mu: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cx' mu (B, N+1, nx) and cx' A cx (B, N+1, nx, nx) of stacked Jacobians cx (B, N+1, m, nx).
+    A Jacobian that is one matrix C at every knot (zero strides, as ``np.broadcast_to`` gives it)
+    takes two matrix products, mu C and A (c_m c_m') summed over m, instead of the knots' einsums
+    (the same sums: for bounds of the state, rows of 0 and +-1, bit for bit)."""
+    if cx.strides[0] == cx.strides[1] == 0:
+        rows = cx[0, 0]
+        outer = (rows[:, :, None] * rows[:, None, :]).reshape(len(rows), -1)
+        hess = (active.reshape(-1, len(rows)) @ outer).reshape(*active.shape[:2], rows.shape[1], rows.shape[1])
+        return mu @ rows, hess
+    return np.einsum("bkmx,bkm->bkx", cx, mu), np.einsum("bkmx,bkm,bkmy->bkxy", cx, active, cx)
 
 
 def _same_problem(kind: str, augmented: _Augmented):

@@ -532,11 +532,17 @@ def _trial(xs, us, gaps, k, K, alpha):
     return us + alpha * k, K, xs, (1.0 - alpha) * gaps if alpha != 1.0 else None
 
 
-def _gap_reduction(alpha, gaps, Vx, Vxx, dxs) -> float:
-    """The gaps' terms of the expected reduction dV(alpha) (the module docstring)."""
+def _gap_terms(gaps, Vx, Vxx) -> tuple[np.ndarray, float, float]:
+    """The parts of the gaps' terms of dV(alpha) that no trial changes: Vxx_{i+1} d_i, sum Vx_{i+1}'d_i
+    and sum d_i'Vxx_{i+1} d_i (computed once a line search)."""
     vxx_d = np.einsum("ijk,ik->ij", Vxx[1:], gaps)
-    return -alpha * (np.sum(Vx[1:] * gaps) + (1.0 - 0.5 * alpha) * np.sum(gaps * vxx_d)
-                     - (1.0 - alpha) * np.sum(vxx_d * dxs[1:]))
+    return vxx_d, np.sum(Vx[1:] * gaps), np.sum(gaps * vxx_d)
+
+
+def _gap_reduction(alpha, terms, dxs) -> float:
+    """The gaps' terms of the expected reduction dV(alpha) (the module docstring), from ``_gap_terms``."""
+    vxx_d, vx_d, d_vxx_d = terms
+    return -alpha * (vx_d + (1.0 - 0.5 * alpha) * d_vxx_d - (1.0 - alpha) * np.sum(vxx_d * dxs[1:]))
 
 
 def _accepted(actual: float, expected: float, gapped: bool, tolerance: float) -> bool:
@@ -567,13 +573,14 @@ def _line_search(problem: Problem, xs, us, gaps, cost: float, backward, toleranc
     (alpha, xs, us, cost), or None. A coroutine of ``iterate``: each trial is a request."""
     k, K, Vx, Vxx, dv1, dv2 = backward
     gapped = bool(np.any(gaps))
+    gap_terms = _gap_terms(gaps, Vx, Vxx) if gapped else None
     for alpha in STEP_SIZES:
         new_xs, new_us, new_cost = yield ("trial", problem, *_trial(xs, us, gaps, k, K, alpha))
         if not (np.isfinite(new_cost) and _finite(new_xs, new_us)):
             continue
         expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
         if gapped:
-            expected += _gap_reduction(alpha, gaps, Vx, Vxx, new_xs - xs)
+            expected += _gap_reduction(alpha, gap_terms, new_xs - xs)
         if _accepted(cost - new_cost, expected, gapped, tolerance):
             return alpha, new_xs, new_us, new_cost
     return None
@@ -662,7 +669,17 @@ def _gap(gaps: np.ndarray) -> float:
 
 
 def _finite(*arrays) -> bool:
-    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+    """Whether every value of the arrays (or floats) is finite."""
+    return all(_all_finite(a) if isinstance(a, np.ndarray) else bool(np.isfinite(a)) for a in arrays)
+
+
+@njit(cache=True)
+def _all_finite(values) -> bool:
+    """np.all(np.isfinite(values)) without the temporary (compiled; stops at the first non-finite value)."""
+    for value in values.flat:
+        if not np.isfinite(value):
+            return False
+    return True
 
 
 def _non_finite_fields(d: Derivatives) -> list[str]:
