@@ -138,18 +138,35 @@ def _times(A, x, out, transposed):
 
 
 @njit(cache=True, inline="always")
+def _transform(X, x, out, transposed):
+    """out = X x, or X'x, for a motion transform X = [[E, -E [p]x], [0, E]] (6 x 6 by 6): as ``_times``,
+    without the products of the zero block (each sum starts at 0.0 and adds the same nonzero
+    products in the same order, so the values are ``_times``'s for finite inputs)."""
+    for r in range(6):
+        s = 0.0
+        if transposed:
+            for c in range(3 if r < 3 else 6):  # X[c, r] = 0 for c >= 3 > r
+                s += X[c, r] * x[c]
+        else:
+            for c in range(3 if r >= 3 else 0, 6):  # X[r, c] = 0 for r >= 3 > c
+                s += X[r, c] * x[c]
+        out[r] = s
+
+
+@njit(cache=True, inline="always")
 def _add_congruence(X, Ia, out, work):
-    """out += X' Ia X (6 x 6); work: a 6 x 6 array."""
+    """out += X' Ia X (6 x 6) for a motion transform X (``_transform``: the zero block's products
+    left out); work: a 6 x 6 array."""
     for r in range(6):
         for c in range(6):
             s = 0.0
-            for m in range(6):
+            for m in range(3 if c < 3 else 6):  # X[m, c] = 0 for m >= 3 > c
                 s += Ia[r, m] * X[m, c]
             work[r, c] = s
     for r in range(6):
         for c in range(6):
             s = 0.0
-            for m in range(6):
+            for m in range(3 if r < 3 else 6):  # X[m, r] = 0 for m >= 3 > r
                 s += X[m, r] * work[m, c]
             out[r, c] += s
 
@@ -164,7 +181,7 @@ def _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch):
             for m in range(6):
                 vel[i, m] = 0.0
         else:
-            _times(X[i], vel[parents[i]], vel[i], False)
+            _transform(X[i], vel[parents[i]], vel[i], False)
         for m in range(3):  # w = scratch[:3]
             scratch[m] = axes[i, m] * v[i]
             vel[i, 3 + m] += scratch[m]
@@ -201,7 +218,7 @@ def _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square):
         for r in range(6):
             pa[r] += pA[i, r] + U[i, r] * (u[i] / D[i])
         _add_congruence(X[i], Ia, IA[p], square)
-        _times(X[i], pa, h, True)
+        _transform(X[i], pa, h, True)
         for r in range(6):
             pA[p, r] += h[r]
 
@@ -222,9 +239,9 @@ def _articulated(chain, q, v, tau, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, 
     _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square)
     for i in range(len(q)):
         if parents[i] < 0:
-            _times(X[i], base, acc[i], False)
+            _transform(X[i], base, acc[i], False)
         else:
-            _times(X[i], acc[parents[i]], acc[i], False)
+            _transform(X[i], acc[parents[i]], acc[i], False)
         s = 0.0
         for r in range(6):
             acc[i, r] += bias[i, r]
