@@ -60,8 +60,10 @@ def test_a_model_with_a_prismatic_joint_is_refused():
 def test_compiled_rollout_is_the_closed_loop_on_pinocchios_step(name):
     """With gains, offsets and clamped controls: every knot of the compiled rollout obeys
     u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)), x_{i+1} = step(x_i, u_i) - offsets_i with Pinocchio's
-    step, and the whole trajectory is the one of box-DDP's own Python loop (a falling body
-    amplifies rounding over the 400 knots, hence the looser tolerance there)."""
+    step, and the whole trajectory is the one of box-DDP's own Python loop. A falling body with
+    random gains amplifies rounding (numpy's K dx and the compiled sum differ in the last bit, by
+    the machine's BLAS kernel): measured on the four-link body 5e-13 at knot 100, 3e-11 at 200, 1e-8
+    at 400, relative; hence 1e-9 over the first 2 s and 1e-5 to the end (a wrong step is of order 1)."""
     problem = BalanceProblem(load_body(name, 0.5), 15.0)
     rng, n, steps = np.random.default_rng(1), problem.body.nq, problem.horizon
     xs_ref = 0.05 * rng.normal(size=(steps + 1, 2 * n))
@@ -75,7 +77,8 @@ def test_compiled_rollout_is_the_closed_loop_on_pinocchios_step(name):
     np.testing.assert_allclose(xs[1:], stepped, rtol=1e-12, atol=1e-12)
     python_loop = SimpleNamespace(x0=problem.x0, u_lower=problem.u_lower, u_upper=problem.u_upper, step=problem.step)
     xs_py, us_py = _closed_loop(python_loop, u_ff, K, xs_ref, offsets)
-    np.testing.assert_allclose(xs, xs_py, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(xs[:201], xs_py[:201], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(xs, xs_py, rtol=1e-5, atol=1e-5)
 
 
 def test_a_solve_with_the_compiled_rollouts_equals_the_solve_without():
