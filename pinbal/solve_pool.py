@@ -8,11 +8,13 @@ future's callback), so no core waits while members remain. A member solved alone
 (``solve_constrained``) returns what it returns in its batch (``solve_constrained_batch``), so
 the ladder's plans are the serial ones, bit for bit.
 
-Batches are shared once one has taken SHARE_AFTER; until then they stay in this process, as one
-batch. A small push's solves last milliseconds: the fork (about 10 ms, and as much again while
-both processes copy the pages they write) and each member's transfer (about 2 ms) would cost
-more than they save. The first costly batch comes suddenly (on the two-link body with the half
-foot, a 3 s refine right after rungs of 0.05 s), so the test is by batch, not by rung.
+Members are shared once a batch has taken SHARE_AFTER: until then this process solves them one
+after another, and from the member that finds its batch past SHARE_AFTER on, the rest of that
+batch and every later batch are shared. A small push's solves last milliseconds: the fork (about
+10 ms, and as much again while both processes copy the pages they write) and each member's
+transfer (about 2 ms) would cost more than they save. The first costly batch comes suddenly (on
+the two-link body with the half foot, a 3 s refine right after rungs of 0.05 s; on the four-link
+body, the first rung's screens), so the test is by member within a batch, not by rung.
 
 The workers are forked once, with the body in their memory; each rebuilds a member's problem from
 its push, settings and start state (``BalanceProblem``: the same arithmetic). They behave as the
@@ -40,7 +42,7 @@ from pinbal.engine import behave_as_worker, stop_executor
 from pinbal.errors import PinbalError
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BalanceSettings
-from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained, solve_constrained_batch
+from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained
 from pinbal.solvers.boxddp import Guess
 
 SHARE_AFTER = 0.1  # s: batches are shared once one has taken longer
@@ -73,17 +75,23 @@ class SolvePool:
     def solves(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float],
                iterations: int, callbacks: list[Callable | None]) -> list[ConstrainedSolution]:
         """``solve_constrained`` of every member b (guesses[b], multipliers[b], penalties[b],
-        callbacks[b]; the workers' members without their callbacks), in order: in this process as
-        one batch until a batch has taken SHARE_AFTER, then shared."""
+        callbacks[b]; the workers' members without their callbacks), in order: in this process,
+        one after another, until a batch has taken SHARE_AFTER; that batch's remaining members and
+        every later batch are shared."""
         if problem.body is not self.body:
             raise ValueError("a SolvePool solves problems of the body its workers were forked with")
-        if not self.sharing:
-            started = time.perf_counter()
-            results = solve_constrained_batch([problem] * len(guesses), guesses, multipliers, penalties,
-                                              max_iterations=iterations, callbacks=callbacks)
-            self.sharing = time.perf_counter() - started > SHARE_AFTER
-            return results
-        return self._shared(problem, guesses, multipliers, penalties, iterations, callbacks)
+        if self.sharing:
+            return self._shared(problem, guesses, multipliers, penalties, iterations, callbacks)
+        started, results = time.perf_counter(), []
+        for index in range(len(guesses)):
+            if time.perf_counter() - started > SHARE_AFTER:  # the batch is costly: share its other members
+                self.sharing = True
+                return results + self._shared(problem, guesses[index:], multipliers[index:], penalties[index:],
+                                              iterations, callbacks[index:])
+            results.append(solve_constrained(problem, guesses[index], multipliers[index], penalties[index],
+                                             max_iterations=iterations, callback=callbacks[index]))
+        self.sharing = time.perf_counter() - started > SHARE_AFTER
+        return results
 
     def _shared(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float],
                 iterations: int, callbacks: list[Callable | None]) -> list[ConstrainedSolution]:

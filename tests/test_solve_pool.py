@@ -101,17 +101,22 @@ def test_the_workers_stop_when_the_ladder_raises():
     assert not any(worker.is_alive() for worker in workers)
 
 
-def test_batches_are_shared_once_one_took_share_after():
+def test_a_batch_is_shared_from_the_member_that_finds_it_past_share_after():
     body = load_body("four_link", 0.5)
     small, large = BalanceProblem(body, 2.5), BalanceProblem(body, 10.0)
+    penalties = [PENALTY_START, 1e2, 1e3, PENALTY_START, 1e2, 1e3]
     with solve_pool(body, 2) as pool:
         pool.solves(small, [lqr_guess(small)] * 2, [None] * 2, [PENALTY_START] * 2, 3, [None] * 2)
         assert not pool.sharing and not multiprocessing.active_children()  # milliseconds: kept here
-        started = time.perf_counter()
-        pool.solves(large, [lqr_plan_guess(large)] * 3, [None] * 3, [PENALTY_START] * 3, 15, [None] * 3)
+        started, served = time.perf_counter(), []
+        shared = pool.solves(large, [lqr_plan_guess(large)] * 6, [None] * 6, penalties, 30,
+                             [lambda i, c, b=b: served.append(b) for b in range(6)])
         assert time.perf_counter() - started > SHARE_AFTER and pool.sharing
-        pool.solves(small, [lqr_guess(small)] * 2, [None] * 2, [PENALTY_START] * 2, 3, [None] * 2)
-        assert multiprocessing.active_children()  # the next batch is shared
+        assert multiprocessing.active_children()  # forked within the batch: its last members went to the worker
+        assert 0 in served and 5 not in served  # this process took the front, with its callbacks
+    alone = [solve_constrained(large, lqr_plan_guess(large), None, penalty, max_iterations=30) for penalty in penalties]
+    for ours, reference in zip(shared, alone):
+        assert ours.cost == reference.cost and np.array_equal(ours.xs, reference.xs)
 
 
 def test_one_job_is_no_pool_and_zero_is_refused():
