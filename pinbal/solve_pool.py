@@ -14,7 +14,10 @@ batch and every later batch are shared. A small push's solves last milliseconds:
 10 ms, and as much again while both processes copy the pages they write) and each member's
 transfer (about 2 ms) would cost more than they save. The first costly batch comes suddenly (on
 the two-link body with the half foot, a 3 s refine right after rungs of 0.05 s; on the four-link
-body, the first rung's screens), so the test is by member within a batch, not by rung.
+body, the first rung's screens), so the test is by member within a batch, not by rung. Measured
+over the 120 pushes of ``bench/one_push.py --jobs 2``: SHARE_AFTER 0.05 s against 0.1 s, 165 s
+against 168 s in all, the four-link full foot's median 0.91 s against 1.02 s; pushes of
+0.2-0.9 s on the two-link body up to 0.08 s slower.
 
 The workers are forked once, with the body in their memory; each rebuilds a member's problem from
 its push, settings and start state (``BalanceProblem``: the same arithmetic). They behave as the
@@ -45,7 +48,7 @@ from pinbal.settings import BalanceSettings
 from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained
 from pinbal.solvers.boxddp import Guess
 
-SHARE_AFTER = 0.1  # s: batches are shared once one has taken longer
+SHARE_AFTER = 0.05  # s: a batch is shared from the member at which it has taken longer (module docstring)
 _WORKER: dict = {}  # a worker's body and its last problem
 
 

@@ -106,7 +106,7 @@ def test_a_batch_is_shared_from_the_member_that_finds_it_past_share_after():
     small, large = BalanceProblem(body, 2.5), BalanceProblem(body, 10.0)
     penalties = [PENALTY_START, 1e2, 1e3, PENALTY_START, 1e2, 1e3]
     with solve_pool(body, 2) as pool:
-        pool.solves(small, [lqr_guess(small)] * 2, [None] * 2, [PENALTY_START] * 2, 3, [None] * 2)
+        pool.solves(small, [lqr_guess(small)] * 2, [None] * 2, [PENALTY_START] * 2, 1, [None] * 2)
         assert not pool.sharing and not multiprocessing.active_children()  # milliseconds: kept here
         started, served = time.perf_counter(), []
         shared = pool.solves(large, [lqr_plan_guess(large)] * 6, [None] * 6, penalties, 30,
