@@ -12,6 +12,14 @@ E = (R_i Rot(a_i, q_i))' maps the parent's motion coordinates to joint i's. With
                    IA_p += X_i'Ia_i X_i,   pA_p += X_i'(pA_i + Ia_i c_i + U_i u_i / D_i),   Ia_i = IA_i - U_i U_i'/D_i
     root to tips:  a'_i = X_i a_p + c_i,   qdd_i = (u_i - U_i'a'_i) / D_i,   a_i = a'_i + S_i qdd_i
 
+A planar chain (``_plane``: every axis +-e_k, every placement turning about e_k and moving normal to
+it, inertias and gravity coupling nothing in the plane to the rest) moves in its plane: v normal to
+e_k, w along it, and its forces alike, so three of the six components of every motion and force stay
+exactly zero. The kernels then loop over the other three only (the chain's last entry, its plane:
+all six for any other chain). Every product they leave out has a zero factor, so each sum adds the
+same nonzero terms in the same order, and every result is the six-component one bit for bit (the
+work arrays start at zero, so the components left out stay zero).
+
 Pinocchio stays the reference: ``compiled_chain`` returns the model's arrays only for revolute
 joints, and only after the compiled ABA agrees with ``pinocchio.aba`` at random states.
 """
@@ -30,7 +38,7 @@ _CHECKED: dict[bytes, bool] = {}  # the checks' verdicts by what and the model's
 
 def compiled_chain(model: pin.Model) -> tuple | None:
     """The model's arrays for ``aba`` and ``closed_loop_rollout``: (parents, rotations, translations,
-    axes, inertias, armature, base acceleration); None (with a warning for a mismatch) where the
+    axes, inertias, armature, base acceleration, plane: ``_plane``); None (with a warning for a mismatch) where the
     model is not a tree of revolute joints or the compiled ABA disagrees with Pinocchio's."""
     joints = list(model.joints)[1:]
     if not joints or any(joint.shortname() not in REVOLUTE or joint.idx_q != i for i, joint in enumerate(joints)):
@@ -48,9 +56,27 @@ def compiled_chain(model: pin.Model) -> tuple | None:
              np.array([p.rotation for p in placements]), np.array([p.translation for p in placements]),
              np.array(axes), np.array([inertia.matrix() for inertia in list(model.inertias)[1:]]),
              np.array(model.armature, dtype=float), -np.asarray(model.gravity.vector, dtype=float))
+    chain = (*chain, _plane(*chain))
     agrees = checked_once((*chain, np.asarray(model.effortLimit)), "dynamics", CHECK_TOLERANCE,
                           lambda: largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES))
     return chain if agrees else None
+
+
+def _plane(parents, rotations, translations, axes, inertias, armature, base) -> tuple[int, ...]:
+    """The spatial components that a motion of the chain can have: for a planar chain, one whose
+    axes are all +-e_k, whose placements turn about e_k and move normal to it, and whose inertias
+    and gravity couple nothing in the plane (v normal to e_k, w along it) to the rest, the three
+    in-plane ones; else all six. The others stay exactly zero in every motion and force of the
+    ABA, so the kernels leave out their products: each sum keeps its nonzero terms, in order."""
+    for k in range(3):
+        inside = [j for j in range(3) if j != k] + [3 + k]
+        outside = [j for j in range(6) if j not in inside]
+        if (np.all(np.abs(axes) == np.eye(3)[k])
+                and np.all(rotations[:, k, inside[:2]] == 0.0) and np.all(rotations[:, inside[:2], k] == 0.0)
+                and np.all(translations[:, k] == 0.0) and np.all(base[outside] == 0.0)
+                and np.all(inertias[:, inside][:, :, outside] == 0.0) and np.all(inertias[:, outside][:, :, inside] == 0.0)):
+            return tuple(inside)
+    return tuple(range(6))
 
 
 def checked_once(arrays: tuple, what: str, tolerance: float, mismatch) -> bool:
@@ -89,10 +115,11 @@ def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, s
 @njit(cache=True)
 def workspace(n):
     """ABA's work arrays for n joints: X, v, c, IA, pA, U, D, u, a (per joint), then Ia, a 6-vector,
-    pa, a 6 x 6 scratch and a 6-vector scratch."""
-    return (np.empty((n, 6, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, 6)), np.empty((n, 6)),
-            np.empty((n, 6)), np.empty(n), np.empty(n), np.empty((n, 6)), np.empty((6, 6)), np.empty(6),
-            np.empty(6), np.empty((6, 6)), np.empty(6))
+    pa, a 6 x 6 scratch and a 6-vector scratch; zeros (the components a planar chain's kernels leave
+    out stay zero)."""
+    return (np.zeros((n, 6, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6)),
+            np.zeros((n, 6)), np.zeros(n), np.zeros(n), np.zeros((n, 6)), np.zeros((6, 6)), np.zeros(6),
+            np.zeros(6), np.zeros((6, 6)), np.zeros(6))
 
 
 @njit(cache=True, inline="always")
@@ -128,69 +155,70 @@ def _cross(a, ao, b, bo, out, oo):
 
 
 @njit(cache=True, inline="always")
-def _times(A, x, out, transposed):
-    """out = A x, or A'x (6 x 6 by 6)."""
-    for r in range(6):
+def _times(A, x, out, transposed, plane):
+    """out = A x, or A'x (6 x 6 by 6), the components of ``plane`` only (the chain's: ``_plane``)."""
+    for r in plane:
         s = 0.0
-        for c in range(6):
+        for c in plane:
             s += (A[c, r] if transposed else A[r, c]) * x[c]
         out[r] = s
 
 
 @njit(cache=True, inline="always")
-def _transform(X, x, out, transposed):
-    """out = X x, or X'x, for a motion transform X = [[E, -E [p]x], [0, E]] (6 x 6 by 6): as ``_times``,
-    without the products of the zero block (each sum starts at 0.0 and adds the same nonzero
-    products in the same order, so the values are ``_times``'s for finite inputs)."""
-    for r in range(6):
+def _transform(X, x, out, transposed, plane):
+    """out = X x, or X'x, for a motion transform X = [[E, -E [p]x], [0, E]] (6 x 6 by 6, the components
+    of ``plane``): as ``_times``, without the products of the zero block (each sum starts at 0.0 and
+    adds the same nonzero products in the same order, so the values are ``_times``'s for finite inputs)."""
+    for r in plane:
         s = 0.0
-        if transposed:
-            for c in range(3 if r < 3 else 6):  # X[c, r] = 0 for c >= 3 > r
+        for c in plane:
+            if transposed and not (c >= 3 > r):  # X[c, r] = 0 for c >= 3 > r
                 s += X[c, r] * x[c]
-        else:
-            for c in range(3 if r >= 3 else 0, 6):  # X[r, c] = 0 for r >= 3 > c
+            elif not transposed and not (r >= 3 > c):  # X[r, c] = 0 for r >= 3 > c
                 s += X[r, c] * x[c]
         out[r] = s
 
 
 @njit(cache=True, inline="always")
-def _add_congruence(X, Ia, out, work):
-    """out += X' Ia X (6 x 6) for a motion transform X (``_transform``: the zero block's products
-    left out); work: a 6 x 6 array."""
-    for r in range(6):
-        for c in range(6):
+def _add_congruence(X, Ia, out, work, plane):
+    """out += X' Ia X (6 x 6, the rows and columns of ``plane``) for a motion transform X (``_transform``:
+    the zero block's products left out); work: a 6 x 6 array."""
+    for r in plane:
+        for c in plane:
             s = 0.0
-            for m in range(3 if c < 3 else 6):  # X[m, c] = 0 for m >= 3 > c
-                s += Ia[r, m] * X[m, c]
+            for m in plane:
+                if not (m >= 3 > c):  # X[m, c] = 0 for m >= 3 > c
+                    s += Ia[r, m] * X[m, c]
             work[r, c] = s
-    for r in range(6):
-        for c in range(6):
+    for r in plane:
+        for c in plane:
             s = 0.0
-            for m in range(3 if r < 3 else 6):  # X[m, r] = 0 for m >= 3 > r
-                s += X[m, r] * work[m, c]
+            for m in plane:
+                if not (m >= 3 > r):  # X[m, r] = 0 for m >= 3 > r
+                    s += X[m, r] * work[m, c]
             out[r, c] += s
 
 
 @njit(cache=True, inline="always")
 def _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch):
     """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring)."""
-    parents, rotations, translations, axes, inertias = chain[0], chain[1], chain[2], chain[3], chain[4]
+    parents, rotations, translations, axes, inertias, plane = chain[0], chain[1], chain[2], chain[3], chain[4], chain[7]
     for i in range(len(q)):
         _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
         if parents[i] < 0:
             for m in range(6):
                 vel[i, m] = 0.0
         else:
-            _transform(X[i], vel[parents[i]], vel[i], False)
+            _transform(X[i], vel[parents[i]], vel[i], False, plane)
         for m in range(3):  # w = scratch[:3]
             scratch[m] = axes[i, m] * v[i]
             vel[i, 3 + m] += scratch[m]
         _cross(vel[i], 0, scratch, 0, bias[i], 0)  # c = v x (0, w) = (v_lin x w, v_ang x w)
         _cross(vel[i], 3, scratch, 0, bias[i], 3)
-        for r in range(6):
-            for c in range(6):
+        for r in plane:
+            for c in plane:
                 IA[i, r, c] = inertias[i, r, c]
-        _times(inertias[i], vel[i], h, False)
+        _times(inertias[i], vel[i], h, False, plane)
         _cross(vel[i], 3, h, 0, pA[i], 0)  # v x* h = (v_ang x h_lin, v_ang x h_ang + v_lin x h_lin)
         _cross(vel[i], 3, h, 3, pA[i], 3)
         _cross(vel[i], 0, h, 0, scratch, 3)  # t = scratch[3:]
@@ -201,25 +229,25 @@ def _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch):
 @njit(cache=True, inline="always")
 def _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square):
     """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring); h, square: scratch."""
-    parents, axes, armature = chain[0], chain[3], chain[5]
+    parents, axes, armature, plane = chain[0], chain[3], chain[5], chain[7]
     for i in range(len(tau) - 1, -1, -1):
         a = axes[i]
-        for r in range(6):
+        for r in plane:
             U[i, r] = IA[i, r, 3] * a[0] + IA[i, r, 4] * a[1] + IA[i, r, 5] * a[2]
         D[i] = a[0] * U[i, 3] + a[1] * U[i, 4] + a[2] * U[i, 5] + armature[i]
         u[i] = tau[i] - (a[0] * pA[i, 3] + a[1] * pA[i, 4] + a[2] * pA[i, 5])
         p = parents[i]
         if p < 0:
             continue
-        for r in range(6):
-            for c in range(6):
+        for r in plane:
+            for c in plane:
                 Ia[r, c] = IA[i, r, c] - U[i, r] * U[i, c] / D[i]
-        _times(Ia, bias[i], pa, False)
-        for r in range(6):
+        _times(Ia, bias[i], pa, False, plane)
+        for r in plane:
             pa[r] += pA[i, r] + U[i, r] * (u[i] / D[i])
-        _add_congruence(X[i], Ia, IA[p], square)
-        _transform(X[i], pa, h, True)
-        for r in range(6):
+        _add_congruence(X[i], Ia, IA[p], square, plane)
+        _transform(X[i], pa, h, True, plane)
+        for r in plane:
             pA[p, r] += h[r]
 
 
@@ -234,16 +262,16 @@ def aba(chain, q, v, tau, work, qdd):
 def _articulated(chain, q, v, tau, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch):
     """``aba`` on the arrays of ``workspace(n)`` unpacked: a kernel's loop over knots unpacks them
     once (a tuple unpacked at every knot costs numba reference counts there)."""
-    parents, axes, base = chain[0], chain[3], chain[6]
+    parents, axes, base, plane = chain[0], chain[3], chain[6], chain[7]
     _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch)
     _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square)
     for i in range(len(q)):
         if parents[i] < 0:
-            _transform(X[i], base, acc[i], False)
+            _transform(X[i], base, acc[i], False, plane)
         else:
-            _transform(X[i], acc[parents[i]], acc[i], False)
+            _transform(X[i], acc[parents[i]], acc[i], False, plane)
         s = 0.0
-        for r in range(6):
+        for r in plane:
             acc[i, r] += bias[i, r]
             s += U[i, r] * acc[i, r]
         qdd[i] = (u[i] - s) / D[i]

@@ -28,6 +28,10 @@ S_i'(S_j x* F) = -(S_j x S_i)'F cancels the change of S_i, with r_i = IC_i S_i, 
 and zero elsewhere; M_ii += armature_i. M^-1 from the Cholesky factor of M, its upper triangle
 mirrored (as Pinocchio fills only the upper one).
 
+On a planar chain the 6-vectors and 6 x 6 matrices are computed on the chain's plane, three
+components (``pinbal.compiled_chain``: each sum keeps its nonzero terms, in order; the work arrays
+start at zero).
+
 Pinocchio stays the reference: ``compiled_derivatives`` accepts a chain only after these agree with
 ``pinocchio.computeABADerivatives`` at random states.
 """
@@ -89,17 +93,18 @@ def _add_force_cross(m, f, scale, out):
 
 
 @njit(cache=True, inline="always")
-def _add_matrix(out, a):
-    """out += a (6 x 6, written out: numba's in-place slice arithmetic costs several times more)."""
-    for r in range(6):
-        for c in range(6):
+def _add_matrix(out, a, plane):
+    """out += a (6 x 6, the rows and columns of ``plane``; written out: numba's in-place slice
+    arithmetic costs several times more)."""
+    for r in plane:
+        for c in plane:
             out[r, c] += a[r, c]
 
 
 @njit(cache=True, inline="always")
-def _add_vector(out, a):
-    """out += a (6-vectors, written out)."""
-    for r in range(6):
+def _add_vector(out, a, plane):
+    """out += a (6-vectors, the components of ``plane``)."""
+    for r in plane:
         out[r] += a[r]
 
 
@@ -112,9 +117,12 @@ def _descends(parents, i, j):
 
 
 @njit(cache=True, inline="always")
-def _dot(a, b):
-    """a'b of two 6-vectors."""
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+def _dot(a, b, plane):
+    """a'b of two 6-vectors (over the components of ``plane``: the others are zero)."""
+    total = 0.0
+    for r in plane:
+        total += a[r] * b[r]
+    return total
 
 
 @njit(cache=True, inline="always")
@@ -162,33 +170,34 @@ def _cross_matrix(x, o, out, which):
 
 
 @njit(cache=True, inline="always")
-def _bias_matrix(inertia, v, h, out, crosses):
+def _bias_matrix(inertia, v, h, out, crosses, plane):
     """out = B = I [v]x - [v]x* I + [h]x-bar, that is B m = I (v x m) - v x* I m - m x* h (module
     docstring), from the blocks [v]x = [[W, V], [0, W]], [v]x* = [[W, 0], [V, W]] (W = [v_ang]x,
-    V = [v_lin]x) and m -> -m x* h = [[0, H_lin], [H_lin, H_ang]] m; ``crosses`` a (4, 3, 3) scratch."""
+    V = [v_lin]x) and m -> -m x* h = [[0, H_lin], [H_lin, H_ang]] m: each entry of ``plane``'s rows
+    and columns as (I [v]x) - ([v]x* I) + [h]x-bar; ``crosses`` a (4, 3, 3) scratch."""
     _cross_matrix(v, 3, crosses, 0)  # W
     _cross_matrix(v, 0, crosses, 1)  # V
     _cross_matrix(h, 0, crosses, 2)  # H_lin
     _cross_matrix(h, 3, crosses, 3)  # H_ang
-    for r in range(6):
-        for c in range(3):
-            left, right = 0.0, 0.0
-            for k in range(3):
-                left += inertia[r, k] * crosses[0, k, c]
-                right += inertia[r, k] * crosses[1, k, c] + inertia[r, 3 + k] * crosses[0, k, c]
-            out[r, c], out[r, 3 + c] = left, right
-    for r in range(3):
-        for c in range(6):
-            top, bottom = 0.0, 0.0
-            for k in range(3):
-                top += crosses[0, r, k] * inertia[k, c]
-                bottom += crosses[1, r, k] * inertia[k, c] + crosses[0, r, k] * inertia[3 + k, c]
-            out[r, c] -= top
-            out[3 + r, c] -= bottom
-        for c in range(3):
-            out[r, 3 + c] += crosses[2, r, c]
-            out[3 + r, c] += crosses[2, r, c]
-            out[3 + r, 3 + c] += crosses[3, r, c]
+    for r in plane:
+        for c in plane:
+            right, below = c % 3, r % 3  # the column of [v]x's blocks, the row of [v]x*'s
+            product, total = 0.0, 0.0
+            for k in range(3):  # I [v]x: I[r, :3] W (left) or I[r, :3] V + I[r, 3:] W (right)
+                if c < 3:
+                    product += inertia[r, k] * crosses[0, k, c]
+                else:
+                    product += inertia[r, k] * crosses[1, k, right] + inertia[r, 3 + k] * crosses[0, k, right]
+            for k in range(3):  # [v]x* I: W I[:3, c] (top) or V I[:3, c] + W I[3:, c] (bottom)
+                if r < 3:
+                    total += crosses[0, r, k] * inertia[k, c]
+                else:
+                    total += crosses[1, below, k] * inertia[k, c] + crosses[0, below, k] * inertia[3 + k, c]
+            out[r, c] = product - total
+            if r < 3 and c >= 3:
+                out[r, c] += crosses[2, r, right]
+            elif r >= 3:
+                out[r, c] += crosses[2, below, c] if c < 3 else crosses[3, below, right]
 
 
 @njit(cache=True, inline="always")
@@ -211,8 +220,8 @@ def _world_placement(X, translations, Rw, pw, i, p):
 def _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, h, crosses):
     """Per joint the world placement R, p, S, v, the acceleration a at qdd = 0, and I (also into IC),
     B (into BC) and f (into F) of its body alone, at the knot (q, v) = xs[k]."""
-    parents, rotations, translations, axes, inertias, base = chain[0], chain[1], chain[2], chain[3], chain[4], \
-        chain[6]
+    parents, rotations, translations, axes, inertias, base, plane = chain[0], chain[1], chain[2], chain[3], \
+        chain[4], chain[6], chain[7]
     n = len(parents)
     for i in range(n):
         p = parents[i]
@@ -223,35 +232,35 @@ def _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, 
         S[i, 0] = pw[i, 1] * S[i, 5] - pw[i, 2] * S[i, 4]  # p x w
         S[i, 1] = pw[i, 2] * S[i, 3] - pw[i, 0] * S[i, 5]
         S[i, 2] = pw[i, 0] * S[i, 4] - pw[i, 1] * S[i, 3]
-        for r in range(6):
+        for r in plane:
             vel[i, r] = (0.0 if p < 0 else vel[p, r]) + S[i, r] * xs[k, n + i]
             acc[i, r] = base[r] if p < 0 else acc[p, r]
         _add_motion_cross(vel[i], S[i], xs[k, n + i], acc[i])
         _world_inertia(inertias[i], Rw[i], pw[i], inertia[i])
-        for r in range(6):
-            for c in range(6):
+        for r in plane:
+            for c in plane:
                 IC[i, r, c] = inertia[i, r, c]
-        _times(IC[i], vel[i], h, False)
-        _times(IC[i], acc[i], F[i], False)
+        _times(IC[i], vel[i], h, False, plane)
+        _times(IC[i], acc[i], F[i], False, plane)
         _add_force_cross(vel[i], h, 1.0, F[i])
-        _bias_matrix(IC[i], vel[i], h, BC[i], crosses)
+        _bias_matrix(IC[i], vel[i], h, BC[i], crosses, plane)
 
 
 @njit(cache=True, inline="always")
-def _composites(parents, S, IC, BC, F, r, b):
+def _composites(parents, S, IC, BC, F, r, b, plane):
     """IC, BC and F summed over each subtree, then r_i = IC_i S_i and b_i = BC_i'S_i."""
     for i in range(len(parents) - 1, -1, -1):
-        _times(IC[i], S[i], r[i], False)
-        _times(BC[i], S[i], b[i], True)
+        _times(IC[i], S[i], r[i], False, plane)
+        _times(BC[i], S[i], b[i], True, plane)
         p = parents[i]
         if p >= 0:
-            _add_matrix(IC[p], IC[i])
-            _add_matrix(BC[p], BC[i])
-            _add_vector(F[p], F[i])
+            _add_matrix(IC[p], IC[i], plane)
+            _add_matrix(BC[p], BC[i], plane)
+            _add_vector(F[p], F[i], plane)
 
 
 @njit(cache=True, inline="always")
-def _mass_matrix(parents, armature, S, r, dtau):
+def _mass_matrix(parents, armature, S, r, dtau, plane):
     """M_ij = r_i'S_j for i >= j, S_i'r_j for i an ancestor of j, plus the armature (module
     docstring), into the columns 2n.. of dtau."""
     n = len(parents)
@@ -261,36 +270,36 @@ def _mass_matrix(parents, armature, S, r, dtau):
     for j in range(n):
         for i in range(j, n):
             if _descends(parents, i, j):
-                dtau[i, 2 * n + j] = _dot(r[i], S[j])
+                dtau[i, 2 * n + j] = _dot(r[i], S[j], plane)
         dtau[j, 2 * n + j] += armature[j]
         i = parents[j]
         while i >= 0:
-            dtau[i, 2 * n + j] = _dot(S[i], r[j])
+            dtau[i, 2 * n + j] = _dot(S[i], r[j], plane)
             i = parents[i]
 
 
 @njit(cache=True, inline="always")
-def _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force):
+def _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force, plane):
     """qdd = M^-1 (tau - S_i'F_i), tau = us[k], from the bias forces F (qdd = 0) and the Cholesky factor
     L of M, then a_i += sum_{k <= i} S_k qdd_k and F_i += sum_{k >= i} I_k (that change of a_k)."""
     n = len(parents)
     for i in range(n):
-        qdd[i, 0] = us[k, i] - _dot(S[i], F[i])
+        qdd[i, 0] = us[k, i] - _dot(S[i], F[i], plane)
     _solve_by_cholesky(L, qdd, 0)
     for i in range(n):
         p = parents[i]
-        for r in range(6):
+        for r in plane:
             change[i, r] = (0.0 if p < 0 else change[p, r]) + S[i, r] * qdd[i, 0]
-        _add_vector(acc[i], change[i])
-        _times(inertia[i], change[i], force[i], False)
+        _add_vector(acc[i], change[i], plane)
+        _times(inertia[i], change[i], force[i], False, plane)
     for i in range(n - 1, -1, -1):
-        _add_vector(F[i], force[i])
+        _add_vector(F[i], force[i], plane)
         if parents[i] >= 0:
-            _add_vector(force[parents[i]], force[i])
+            _add_vector(force[parents[i]], force[i], plane)
 
 
 @njit(cache=True, inline="always")
-def _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v):
+def _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v, plane):
     """dRNEA/dq, dRNEA/dv at (q, v, a) into the columns ..2n of dtau (module docstring), from the
     world kinematics, the composites and the accelerations' forces."""
     n = len(parents)
@@ -307,18 +316,18 @@ def _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on
         for i in range(n):
             dtau[i, j], dtau[i, n + j] = 0.0, 0.0
             if i >= j and _descends(parents, i, j):
-                dtau[i, j] = _dot(b[i], u) - _dot(r[i], psi)
-                dtau[i, n + j] = -_dot(b[i], S[j]) - 2.0 * _dot(r[i], u)
+                dtau[i, j] = _dot(b[i], u, plane) - _dot(r[i], psi, plane)
+                dtau[i, n + j] = -_dot(b[i], S[j], plane) - 2.0 * _dot(r[i], u, plane)
         for row in range(6):  # S_j x* F_j - IC_j psi_j + BC_j u_j, and -(BC_j S_j + 2 IC_j u_j)
             on_q[row], on_v[row] = 0.0, 0.0
         _add_force_cross(S[j], F[j], 1.0, on_q)
-        for row in range(6):
-            for c in range(6):
+        for row in plane:
+            for c in plane:
                 on_q[row] += BC[j, row, c] * u[c] - IC[j, row, c] * psi[c]
                 on_v[row] -= BC[j, row, c] * S[j, c] + 2.0 * IC[j, row, c] * u[c]
         i = p
         while i >= 0:
-            dtau[i, j], dtau[i, n + j] = _dot(S[i], on_q), _dot(S[i], on_v)
+            dtau[i, j], dtau[i, n + j] = _dot(S[i], on_q, plane), _dot(S[i], on_v, plane)
             i = parents[i]
 
 
@@ -368,21 +377,21 @@ def aba_derivatives(chain, xs, us, da_dq, da_dv, minv):
     docstring), into da_dq, da_dv, minv (N, n, n). The work arrays, per joint (world frame): X, R, p,
     I, IC, BC, S, v, a, F, r, b, the change of a and its force; RNEA's partials dtau (n, 3n), the
     Cholesky factor L of M, qdd (n, 1), four 3 x 3 matrices, and u, psi, two more 6-vectors and h."""
-    parents, armature, base = chain[0], chain[5], chain[6]
+    parents, armature, base, plane = chain[0], chain[5], chain[6], chain[7]
     n = len(parents)
-    X, Rw, pw, inertia, IC, BC = (np.empty((n, 6, 6)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 6, 6)),
-                                  np.empty((n, 6, 6)), np.empty((n, 6, 6)))
-    S, vel, acc, F, r, b, change, force = (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)),
-                                           np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)))
+    X, Rw, pw, inertia, IC, BC = (np.zeros((n, 6, 6)), np.empty((n, 3, 3)), np.empty((n, 3)), np.zeros((n, 6, 6)),
+                                  np.zeros((n, 6, 6)), np.zeros((n, 6, 6)))
+    S, vel, acc, F, r, b, change, force = (np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)),
+                                           np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)))
     dtau, L, qdd, crosses = np.empty((n, 3 * n)), np.empty((n, n)), np.empty((n, 1)), np.empty((4, 3, 3))
-    u, psi, on_q, on_v, h = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    u, psi, on_q, on_v, h = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6)
     for k in range(len(us)):
         _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, h, crosses)
-        _composites(parents, S, IC, BC, F, r, b)
-        _mass_matrix(parents, armature, S, r, dtau)
+        _composites(parents, S, IC, BC, F, r, b, plane)
+        _mass_matrix(parents, armature, S, r, dtau, plane)
         _cholesky(dtau, 2 * n, L)
-        _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force)
-        _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v)
+        _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force, plane)
+        _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v, plane)
         _inverse_by_cholesky(L, minv, k)
         for row in range(n):
             for c in range(n):
