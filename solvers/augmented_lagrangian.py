@@ -38,6 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numba import njit
 
 from pinbal.solvers.batch import lockstep
 from pinbal.solvers.boxddp import Derivatives, Guess, Problem, Solution, _closed_loop, iterate
@@ -119,24 +120,48 @@ def _member(value, b: int):
     return value[b]
 
 
+def _stacked_arrays(arrays: list[np.ndarray]) -> np.ndarray:
+    """np.stack(arrays), or a view of a single array (no copy: the batch of one that a solve alone is)."""
+    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
+
+
 def _weights(members: list[_Augmented]) -> tuple[np.ndarray, np.ndarray]:
-    """The members' multipliers (B, N+1, m) and penalties (B, 1, 1)."""
-    return np.stack([m.multipliers for m in members]), np.array([m.penalty for m in members])[:, None, None]
+    """The members' multipliers (B, N+1, m) and penalties (B,)."""
+    return _stacked_arrays([m.multipliers for m in members]), np.array([m.penalty for m in members])
 
 
-def _shifted(problem: Problem, multipliers, penalty, xs, us):
-    """lambda + rho c of the stacked members, -inf where a knot has no constraint."""
+def _multiplier_terms(problem: Problem, members: list[_Augmented], xs, us) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """mu = max(0, lambda + rho c) and A rho = rho [lambda + rho c > 0] of the stacked members
+    (``_shifted_terms``), and their penalties rho (B,)."""
+    multipliers, penalty = _weights(members)
     c = _stacked(problem, "constraints", xs, us)
-    return np.where(np.isfinite(c), multipliers + penalty * c, -np.inf)
+    mu, active = np.empty(c.shape), np.empty(c.shape)
+    _shifted_terms(np.ascontiguousarray(c, dtype=float), np.ascontiguousarray(multipliers, dtype=float), penalty,
+                   mu, active)
+    return mu, active, penalty
+
+
+@njit(cache=True)
+def _shifted_terms(c, multipliers, penalty, mu, active):
+    """s = lambda + rho c (-inf where c is not finite: no constraint at that knot), mu = max(s, 0)
+    with NaN kept and active = rho [s > 0], element by element as numpy's where, maximum and
+    comparison do them (the same bits, in one pass instead of six array operations)."""
+    for b in range(c.shape[0]):
+        rho = penalty[b]
+        for i in range(c.shape[1]):
+            for j in range(c.shape[2]):
+                value = c[b, i, j]
+                shifted = multipliers[b, i, j] + rho * value if np.isfinite(value) else -np.inf
+                mu[b, i, j] = shifted if (shifted >= 0.0 or shifted != shifted) else 0.0
+                active[b, i, j] = rho * (1.0 if shifted > 0.0 else 0.0)
 
 
 def _augmented_costs(members: list[_Augmented], xs: np.ndarray, us: np.ndarray) -> list[float]:
     """J_rho of members of one problem at their stacked trajectories (B, N+1, nx), (B, N, nu)."""
     problem = members[0].problem
-    multipliers, penalty = _weights(members)
-    shifted = np.maximum(_shifted(problem, multipliers, penalty, xs, us), 0.0)
+    mu, _active, penalty = _multiplier_terms(problem, members, xs, us)
     squared = np.array([member.multipliers_squared for member in members])
-    term = (np.sum(shifted**2, axis=(1, 2)) - squared) / (2.0 * penalty[:, 0, 0])
+    term = (np.sum(mu**2, axis=(1, 2)) - squared) / (2.0 * penalty)
     return [float(cost) + float(t) for cost, t in zip(_stacked(problem, "cost", xs, us), term)]
 
 
@@ -145,9 +170,7 @@ def _augmented_derivatives(members: list[_Augmented], xs: np.ndarray, us: np.nda
     trajectories, vectorised over the members."""
     problem = members[0].problem
     d = _stacked(problem, "derivatives", xs, us)
-    multipliers, penalty = _weights(members)
-    shifted = _shifted(problem, multipliers, penalty, xs, us)
-    mu, active = np.maximum(shifted, 0.0), penalty * (shifted > 0.0)
+    mu, active, _penalty = _multiplier_terms(problem, members, xs, us)
     cx, cu = _stacked(problem, "constraint_jacobians", xs, us)
     grad_x, hess_x = _state_terms(cx, mu, active)
     lx, lxx, lu, luu, lux = d.lx + grad_x[:, :-1], d.lxx + hess_x[:, :-1], d.lu, d.luu, d.lux
@@ -185,9 +208,10 @@ def _answer(kind: str, requests: list[tuple]) -> list:
     and the trials' costs vectorised over the members, the trials' rollouts one a member."""
     members = [request[0] for request in requests]
     if kind == "derivatives":
-        return _augmented_derivatives(members, np.stack([r[1] for r in requests]), np.stack([r[2] for r in requests]))
+        return _augmented_derivatives(members, _stacked_arrays([r[1] for r in requests]),
+                                      _stacked_arrays([r[2] for r in requests]))
     rollouts = [_closed_loop(augmented, *arguments) for augmented, *arguments in requests]
-    costs = _augmented_costs(members, np.stack([r[0] for r in rollouts]), np.stack([r[1] for r in rollouts]))
+    costs = _augmented_costs(members, _stacked_arrays([r[0] for r in rollouts]), _stacked_arrays([r[1] for r in rollouts]))
     return [(xs, us, cost) for (xs, us), cost in zip(rollouts, costs)]
 
 

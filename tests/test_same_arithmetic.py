@@ -22,7 +22,7 @@ from pinbal.compiled_contact import contact_rows
 from pinbal.compiled_derivatives import step_jacobians
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BUILT_IN_BODIES, BalanceSettings
-from pinbal.solvers.augmented_lagrangian import _state_terms
+from pinbal.solvers.augmented_lagrangian import _shifted_terms, _state_terms
 from pinbal.solvers.boxddp import _finite
 
 SIX = tuple(range(6))  # every spatial component: the kernels' general path
@@ -160,3 +160,21 @@ def test_the_compiled_finiteness_check_is_numpys(bad):
     for values in (*arrays, arrays[1][:, :, ::2], arrays[0].T):
         assert _finite(values) == bool(np.all(np.isfinite(values)))
     assert _finite(*arrays, 1.0) == (bad is None) and not _finite(arrays[0], float("nan"))
+
+
+def test_the_compiled_multiplier_terms_are_numpys():
+    """mu = max(0, lambda + rho c) and rho [lambda + rho c > 0], -inf c (no constraint) and NaN
+    included: the compiled pass gives the bits of the numpy formulas it replaces."""
+    rng = np.random.default_rng(8)
+    c = rng.normal(size=(3, 41, 8)) * 10.0 ** rng.integers(-8, 3, size=(3, 41, 8))
+    c[:, 0] = -np.inf
+    c[rng.random(c.shape) < 0.1] = 0.0
+    multipliers = np.abs(rng.normal(size=c.shape)) * (rng.random(c.shape) < 0.5)
+    multipliers[1, 7, 3], c[2, 9, 5] = np.nan, np.nan
+    penalty = np.array([10.0, 1e5, 3.7e8])
+    shifted = np.where(np.isfinite(c), multipliers + penalty[:, None, None] * c, -np.inf)
+    mu, active = np.empty(c.shape), np.empty(c.shape)
+    _shifted_terms(c, multipliers, penalty, mu, active)
+    assert np.array_equal(mu, np.maximum(shifted, 0.0), equal_nan=True)
+    assert np.array_equal(active, penalty[:, None, None] * (shifted > 0.0))
+    assert np.isnan(mu[1, 7, 3]) and mu[2, 9, 5] == 0.0 and np.all(mu[:, 0] == 0.0)
