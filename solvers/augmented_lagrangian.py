@@ -131,7 +131,7 @@ def _weights(members: list[_Augmented]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _multiplier_terms(problem: Problem, members: list[_Augmented], xs, us) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """mu = max(0, lambda + rho c) and A rho = rho [lambda + rho c > 0] of the stacked members
+    """mu = max(0, lambda + rho c) and rho A (A = [lambda + rho c > 0]) of the stacked members
     (``_shifted_terms``), and their penalties rho (B,)."""
     multipliers, penalty = _weights(members)
     c = _stacked(problem, "constraints", xs, us)
