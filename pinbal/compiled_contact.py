@@ -44,10 +44,15 @@ def compiled_contact(contact) -> tuple | None:
     chain = compiled_chain(model)
     if chain is None or int(np.sum(chain[0] < 0)) != 1 or chain[0][0] != -1:
         return None
-    arrays = (chain, (*chain[:6], chain[6].astype(complex), chain[7]), np.array(contact.G), np.array(contact.g0))
+    arrays = (chain, complex_chain(chain), np.array(contact.G), np.array(contact.g0))
     agrees = checked_once((*chain, *arrays[2:]), "contact rows", CHECK_TOLERANCE,
                           lambda: largest_mismatch(contact, arrays, np.random.default_rng(0), CHECK_STATES))
     return arrays if agrees else None
+
+
+def complex_chain(chain: tuple) -> tuple:
+    """The chain with its base acceleration complex: the complex step's ABA (``_state_rows``)."""
+    return (*chain[:6], chain[6].astype(complex), chain[7])
 
 
 def rows_at(arrays, xs, us) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

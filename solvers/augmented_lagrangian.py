@@ -98,7 +98,8 @@ def _stacked(problem: Problem, name: str, xs: np.ndarray, us: np.ndarray):
 
 
 def _stack(values: list):
-    """Stack per-member values alike: arrays, floats, None, tuples and Derivatives field by field."""
+    """Stack per-member values alike: arrays, floats, None, tuples and Derivatives field by field; a
+    single array as a view (no copy: the batch of one that a solve alone is)."""
     first = values[0]
     if first is None:
         return None
@@ -106,6 +107,8 @@ def _stack(values: list):
         return Derivatives(**{f.name: _stack([getattr(v, f.name) for v in values]) for f in fields(Derivatives)})
     if isinstance(first, tuple):
         return tuple(_stack(list(parts)) for parts in zip(*values))
+    if len(values) == 1 and isinstance(first, np.ndarray):
+        return first[None]
     return np.stack(values)
 
 
@@ -120,14 +123,9 @@ def _member(value, b: int):
     return value[b]
 
 
-def _stacked_arrays(arrays: list[np.ndarray]) -> np.ndarray:
-    """np.stack(arrays), or a view of a single array (no copy: the batch of one that a solve alone is)."""
-    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
-
-
 def _weights(members: list[_Augmented]) -> tuple[np.ndarray, np.ndarray]:
     """The members' multipliers (B, N+1, m) and penalties (B,)."""
-    return _stacked_arrays([m.multipliers for m in members]), np.array([m.penalty for m in members])
+    return _stack([m.multipliers for m in members]), np.array([m.penalty for m in members])
 
 
 def _multiplier_terms(problem: Problem, members: list[_Augmented], xs, us) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -208,10 +206,9 @@ def _answer(kind: str, requests: list[tuple]) -> list:
     and the trials' costs vectorised over the members, the trials' rollouts one a member."""
     members = [request[0] for request in requests]
     if kind == "derivatives":
-        return _augmented_derivatives(members, _stacked_arrays([r[1] for r in requests]),
-                                      _stacked_arrays([r[2] for r in requests]))
+        return _augmented_derivatives(members, _stack([r[1] for r in requests]), _stack([r[2] for r in requests]))
     rollouts = [_closed_loop(augmented, *arguments) for augmented, *arguments in requests]
-    costs = _augmented_costs(members, _stacked_arrays([r[0] for r in rollouts]), _stacked_arrays([r[1] for r in rollouts]))
+    costs = _augmented_costs(members, _stack([r[0] for r in rollouts]), _stack([r[1] for r in rollouts]))
     return [(xs, us, cost) for (xs, us), cost in zip(rollouts, costs)]
 
 

@@ -18,7 +18,7 @@ from pinbal.compiled_chain import (
     compiled_chain,
     workspace,
 )
-from pinbal.compiled_contact import contact_rows
+from pinbal.compiled_contact import complex_chain, contact_rows
 from pinbal.compiled_derivatives import step_jacobians
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BUILT_IN_BODIES, BalanceSettings
@@ -85,7 +85,7 @@ def _kernels(chain, contact, xs, us, gains, offsets, dt=0.01):
     step_jacobians(chain, dt, xs[:-1], us, fx, fu)
     m = len(contact[3])
     rows = np.empty((count, m, n)), np.empty((count, m)), np.empty((count, m, 2 * n))
-    contact_rows((chain, (*chain[:6], chain[6].astype(complex), chain[7]), *contact[2:]), xs[:-1], us, *rows)
+    contact_rows((chain, complex_chain(chain), *contact[2:]), xs[:-1], us, *rows)
     return qdd, *rolled, fx, fu, *rows
 
 
