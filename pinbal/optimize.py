@@ -334,7 +334,7 @@ def _verdict(rung: float, solution: Solution, seed: str, count: int, ranked: tup
 
 def ladder_solutions(
     body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
-    live: Callable[[str], None] | None = None, pool: SolvePool | None = None,
+    live: Callable[[str], None] | None = None, pool: SolvePool | None = None, polished: set[float] | None = None,
 ) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
     """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
     accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
@@ -344,7 +344,10 @@ def ladder_solutions(
     the rungs in between are solved (and yielded) first, so the continuation can follow a
     strategy whose basin narrows. Once a rung of ``rungs`` has no plan, the later ones get the
     cheap search ``beyond_limit``. A balanced rung yields its plan polished by ``shift_polish``
-    and passes the unpolished one on to the next rung (the module docstring). ``progress`` gets
+    and passes the unpolished one on to the next rung (the module docstring); only the rungs in
+    ``polished`` are polished when it is given (the others yield the plan found). The polish
+    changes a plan's cost, never whether it falls or keeps the bounds, so the ladder's path, and
+    the plans of the polished rungs, are the same either way. ``progress`` gets
     a line as each rung starts and ends; ``live`` a status line at every DDP iteration (rewritten
     in place by ``pinbal solve``); ``pool`` shares the rungs' screens and refines
     (``pinbal.solve_pool``: the same plans)."""
@@ -367,7 +370,9 @@ def ladder_solutions(
             solution = found
         else:
             seed, found, count = best_of(problem, previous, explore=not can_halve, watch=watch, pool=pool)
-            solution, shift, polish_solves = shift_polish(problem, found, watch, pool)
+            solution, shift, polish_solves = found, 0, 0
+            if polished is None or rung in polished:
+                solution, shift, polish_solves = shift_polish(problem, found, watch, pool)
             seed, count = seed + (f", shifted {shift:+d} knots" if shift else ""), count + polish_solves
         solves += count
         ranked = rank(problem, solution)  # a non-finite trajectory falls
@@ -392,8 +397,11 @@ def solve_push(
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
     (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``;
     ``progress`` and ``live`` as there), on ``jobs`` processes (``pinbal.solve_pool``: the same
-    plan as on one)."""
+    plan as on one). Only the last rung's plan is polished (``shift_polish``): the rungs below
+    it pass on their unpolished plans anyway, so the plan is the one of a ladder that polishes
+    every rung (``pinbal.library``'s, whose every rung is a library trajectory)."""
+    rungs = ladder(push, settings.grid_step)
     with solve_pool(body, jobs) as pool:
-        accepted = list(ladder_solutions(body, ladder(push, settings.grid_step), settings, progress, live, pool))
+        accepted = list(ladder_solutions(body, rungs, settings, progress, live, pool, polished={rungs[-1]}))
     _rung, problem, solution, seed, _solves = accepted[-1]
     return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))
