@@ -629,13 +629,14 @@ def iterate(problem: Problem, guess: Guess | None, max_iterations: int, toleranc
         return Solution(xs, us, k, K, Vx, Vxx, float("inf"), 0, False, reason, [float("inf")], _gap(gaps))
     history = [cost]
     mu = MU_MIN
-    reason, converged, iteration = "iteration limit", False, 0
+    reason, converged, iteration, derivatives = "iteration limit", False, 0, None
     for iteration in range(1, max_iterations + 1):
-        derivatives = yield ("derivatives", problem, xs, us)
-        bad = _non_finite_fields(derivatives)
-        if bad:
-            reason = f"non-finite derivatives ({', '.join(bad)}) at iteration {iteration}"
-            break
+        if derivatives is None:  # else the iterate is the one a failed line search kept: the same derivatives
+            derivatives = yield ("derivatives", problem, xs, us)
+            bad = _non_finite_fields(derivatives)
+            if bad:
+                reason = f"non-finite derivatives ({', '.join(bad)}) at iteration {iteration}"
+                break
         backward, mu, failure = _regularised_backward(problem, derivatives, us, gaps, mu, k)
         if failure is not None:
             reason = failure if failure.startswith("regularisation") else f"{failure} at iteration {iteration}"
@@ -656,7 +657,7 @@ def iterate(problem: Problem, guess: Guess | None, max_iterations: int, toleranc
                 break
             continue
         alpha, xs, us, cost = step
-        gaps = (1.0 - alpha) * gaps
+        gaps, derivatives = (1.0 - alpha) * gaps, None
         history.append(cost)
         mu = max(MU_MIN, mu / MU_FACTOR)
         if callback is not None:

@@ -236,6 +236,30 @@ def test_no_convergence_while_gaps_are_open():
     np.testing.assert_array_equal(solution.xs, rollout(problem, guess)[0])  # the rollout of zero controls
 
 
+class KinkedCounted(LinearQuadratic):
+    """The cost with a kink 1e5 sum |u| its derivatives leave out (from zero controls every trial
+    climbs, so every line search fails), counting the derivative calls."""
+
+    calls = 0
+
+    def cost(self, xs, us):
+        return super().cost(xs, us) + 1e5 * float(np.sum(np.abs(us)))
+
+    def derivatives(self, xs, us):
+        self.calls += 1
+        return super().derivatives(xs, us)
+
+
+def test_a_failed_line_search_keeps_the_iterates_derivatives():
+    """After a failed line search the iterate is the same, so are its derivatives: one derivative
+    call an iterate (the start and each accepted step, counted by the cost history), while the
+    failed searches raise the regularisation to its limit (measured: 26 iterations, 3 accepted)."""
+    problem = KinkedCounted(np.random.default_rng(3), bound=0.4)
+    solution = solve(problem)
+    assert solution.reason == "line search failed at maximal regularisation"
+    assert problem.calls == len(solution.cost_history) and solution.iterations >= problem.calls + 19
+
+
 # --- general linear control constraints C u + D x <= e ---------------------------------------
 
 @pytest.mark.parametrize("seed", range(20))
