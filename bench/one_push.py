@@ -9,7 +9,8 @@ with ``--jobs J`` on J processes (``pinbal.solve_pool``, as ``pinbal solve --job
 forked for each push, and counted); the compiled backward pass is loaded by one untimed solve
 first. The cost and whether the plan falls are printed beside the time (``plan``: balances,
 falls, or infeasible: no plan meets the bounds), so a faster run can be checked for the same
-results.
+results; the summary adds each set's total time and solves (a count the machine's noise does not
+move).
 """
 from __future__ import annotations
 
@@ -35,20 +36,21 @@ def main() -> None:
     medians = []
     for name in args.bodies:
         for foot in (1.0, 0.5):
-            body, times = load_body(name, foot), []
+            body, times, solves = load_body(name, foot), [], 0
             for direction in (1, -1):
                 for push in grid_pushes(direction, BalanceSettings(grid_step=args.step, largest_push=args.largest)):
                     started = time.perf_counter()
                     optimum = solve_push(body, push, jobs=args.jobs)
                     times.append(time.perf_counter() - started)
+                    solves += optimum.solves
                     falls, infeasible, _ = rank(optimum.problem, optimum.solution)
                     plan = "falls" if falls else ("infeasible" if infeasible else "balances")
                     print(f"{name:10} {foot:4g} {push:+7.2f} {times[-1]:8.2f} {optimum.solves:6d} {plan:>10} "
                           f"{optimum.solution.cost:12.6f}", flush=True)
-            medians.append((name, foot, statistics.median(times), max(times)))
+            medians.append((name, foot, statistics.median(times), max(times), sum(times), solves))
     print()
-    for name, foot, median, worst in medians:
-        print(f"{name} foot {foot:g}: median {median:.2f} s, slowest {worst:.2f} s")
+    for name, foot, median, worst, total, solves in medians:
+        print(f"{name} foot {foot:g}: median {median:.2f} s, slowest {worst:.2f} s, all {total:.1f} s, {solves} solves")
 
 
 if __name__ == "__main__":
