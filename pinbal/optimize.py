@@ -230,17 +230,23 @@ NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_gu
 
 def _screen(
     problem: BalanceProblem, guesses: dict[str, Guess], start: Solution | None, watch: Watch | None = None,
-    stiff: bool = True, pool: SolvePool | None = None,
-) -> dict[str, Solution]:
+    stiff: bool = True, pool: SolvePool | None = None, memo: dict | None = None,
+) -> tuple[dict[str, Solution], int]:
     """Every guess solved for ``screen_iterations``, together (``warm_solves``), the neighbour's
-    from ``start``'s multipliers; and, if ``stiff``, the LQR plan's also from STIFF_PENALTY."""
+    from ``start``'s multipliers; and, if ``stiff``, the LQR plan's also from STIFF_PENALTY.
+    Returns the screens and the number solved: a screen that does not depend on the neighbour is
+    taken from ``memo`` (a rung's earlier attempt, ``best_of``) when it holds one, and put there."""
     members = {name: (guess, start if name in NEIGHBOUR_GUESSES else None, None) for name, guess in guesses.items()}
     if stiff and "lqr plan" in guesses:
         members["lqr plan, stiff"] = (guesses["lqr plan"], None, STIFF_PENALTY)
-    guess_list, starts, penalties = (list(column) for column in zip(*members.values()))
+    memo = {} if memo is None else memo
+    fresh = {name: member for name, member in members.items() if ("screen", name) not in memo}
+    guess_list, starts, penalties = (list(column) for column in zip(*fresh.values())) if fresh else ([], [], [])
     solutions = warm_solves(problem, guess_list, starts, problem.settings.screen_iterations,
-                            [_watched(watch, f"screening the {name} guess") for name in members], penalties, pool)
-    return dict(zip(members, solutions))
+                            [_watched(watch, f"screening the {name} guess") for name in fresh], penalties, pool)
+    memo.update({("screen", name): s for name, s in zip(fresh, solutions) if name not in NEIGHBOUR_GUESSES})
+    solved = dict(zip(fresh, solutions))
+    return {name: solved[name] if name in solved else memo[("screen", name)] for name in members}, len(fresh)
 
 
 def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float]:
@@ -254,19 +260,24 @@ def rank(problem: BalanceProblem, solution: Solution) -> tuple[bool, bool, float
 
 def best_of(
     problem: BalanceProblem, previous: Solution | None, explore: bool, watch: Watch | None = None,
-    pool: SolvePool | None = None,
+    pool: SolvePool | None = None, memo: dict | None = None,
 ) -> tuple[str, Solution, int]:
     """Screen the neighbour's guesses and the LQR (and, if ``explore``, the pulses when all
     fall), refine each one that does not fall to convergence (the best one when all fall, a few
     iterations only) and keep the best. Returns the winning seed, its solution and the number of
-    solves. ``watch`` observes every solve's iterations; ``pool`` shares the screens and refines."""
+    solves. ``watch`` observes every solve's iterations; ``pool`` shares the screens and refines.
+    ``memo`` (a dict kept for one push) holds the screens and refines that do not depend on
+    ``previous`` (the LQR's: the same problem, guess and start give the same solution), so that
+    the push's next attempt, from another neighbour (``ladder_solutions``' halvings), reuses them."""
+    memo = {} if memo is None else memo
     guesses = {"lqr": lqr_guess(problem), "lqr plan": lqr_plan_guess(problem)}
     if previous is not None:
         guesses.update({name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()})
-    screened = _screen(problem, guesses, previous, watch, pool=pool)
+    screened, solves = _screen(problem, guesses, previous, watch, pool=pool, memo=memo)
     if explore and all(rank(problem, s)[0] for s in screened.values()):
-        screened.update(_screen(problem, pulse_seeds(problem), None, watch, pool=pool))
-    solves = len(screened)
+        pulses, count = _screen(problem, pulse_seeds(problem), None, watch, pool=pool)
+        screened.update(pulses)
+        solves += count
     standing = {name: s for name, s in screened.items() if not rank(problem, s)[0]}
     if not standing:  # the caller halves the step instead; a last resort gets a few more iterations
         name = min(screened, key=lambda key: rank(problem, screened[key]))
@@ -276,11 +287,14 @@ def best_of(
                               _watched(watch, f"all fall: more iterations for the {name} guess"))
             solves += 1
         return name, best, solves
-    refining = [name for name, candidate in standing.items() if not candidate.converged]
+    refining = [name for name, candidate in standing.items()
+                if not candidate.converged and ("refine", name) not in memo]
     refined = warm_solves(problem, [states_guess(standing[name]) for name in refining], [standing[name] for name in refining],
                           problem.settings.refine_iterations,
                           [_watched(watch, f"refining the {name} guess (it balances)") for name in refining],
                           pool=pool)
+    memo.update({("refine", name): s for name, s in zip(refining, refined) if name not in NEIGHBOUR_GUESSES})
+    standing.update({name: memo[("refine", name)] for name in standing if ("refine", name) in memo})
     standing.update(zip(refining, refined))
     solves += len(refining)
     name = min(standing, key=lambda key: rank(problem, standing[key]))
@@ -293,13 +307,13 @@ def beyond_limit(
     """The cheap search of a rung beyond one without a plan (the module docstring)."""
     guesses = {name: make(previous) for name, make in NEIGHBOUR_GUESSES.items()}
     guesses["lqr plan"] = lqr_plan_guess(problem)
-    screened = _screen(problem, guesses, previous, watch, stiff=False, pool=pool)
+    screened, solves = _screen(problem, guesses, previous, watch, stiff=False, pool=pool)
     name = min(screened, key=lambda key: rank(problem, screened[key]))
     best = screened[name]
     if not best.converged:
         best = warm_solve(problem, states_guess(best), best, problem.settings.falling_iterations,
                           _watched(watch, f"refining the {name} guess"))
-    return name, best, len(screened) + 1
+    return name, best, solves + 1
 
 
 def ladder(push: float, step: float = DEFAULT.grid_step) -> list[float]:
@@ -347,13 +361,15 @@ def ladder_solutions(
     and passes the unpolished one on to the next rung (the module docstring); only the rungs in
     ``polished`` are polished when it is given (the others yield the plan found). The polish
     changes a plan's cost, never whether it falls or keeps the bounds, so the ladder's path, and
-    the plans of the polished rungs, are the same either way. ``progress`` gets
+    the plans of the polished rungs, are the same either way. A push solved again after a halving
+    reuses its screens and refines that do not depend on the neighbour (``best_of``'s memo: the
+    same plans, fewer solves). ``progress`` gets
     a line as each rung starts and ends; ``live`` a status line at every DDP iteration (rewritten
     in place by ``pinbal solve``); ``pool`` shares the rungs' screens and refines
     (``pinbal.solve_pool``: the same plans)."""
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
-    halvings, limit_passed, grid = 0, False, set(rungs)
+    halvings, limit_passed, grid, memos = 0, False, set(rungs), {}  # memos: best_of's, by push
     started, done = time.perf_counter(), 0
     while pending:
         rung = pending.pop(0)
@@ -369,7 +385,8 @@ def ladder_solutions(
             seed, found, count = beyond_limit(problem, previous, watch, pool)
             solution = found
         else:
-            seed, found, count = best_of(problem, previous, explore=not can_halve, watch=watch, pool=pool)
+            seed, found, count = best_of(problem, previous, explore=not can_halve, watch=watch, pool=pool,
+                                         memo=memos.setdefault(rung, {}))
             solution, shift, polish_solves = found, 0, 0
             if polished is None or rung in polished:
                 solution, shift, polish_solves = shift_polish(problem, found, watch, pool)
