@@ -378,7 +378,8 @@ def ladder_solutions(
         label = f"{rung:+.3f} N s (rung {done + 1}/{done + len(pending) + 1}"
         if progress is not None:
             how = ("the cheap search beyond the last push without a plan" if limit_passed else
-                   "screening the LQR, the LQR plan" + (" and the neighbour's two guesses" if previous is not None else ""))
+                   "screening the neighbour's two guesses (the LQR's screens kept from the last attempt)" if rung in memos
+                   else "screening the LQR, the LQR plan" + (" and the neighbour's two guesses" if previous is not None else ""))
             progress(f"{label}, {time.perf_counter() - started:.1f} s): {how}")
         watch = _rung_watch(live, label + ")", started)
         if limit_passed:
