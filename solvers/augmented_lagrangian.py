@@ -31,7 +31,10 @@ of one problem object have the augmented derivatives and the trials' costs compu
 vectorised over the members (the problem's own derivatives, costs and constraints by its batched
 hooks ``batch_derivatives``, ``batch_cost``, ``batch_constraints``, ``batch_constraint_jacobians``
 where it has them, else one call a member); the trials' rollouts and the backward passes stay one
-a member. Each member returns what it returns alone.
+a member. Each member returns what it returns alone. An outer iteration restarts at the iterate
+where the last inner solve ended; when that solve converged, it asked last for the derivatives
+there, and the restart takes the problem's own derivatives from that request (only the
+multipliers' terms are computed again).
 """
 from __future__ import annotations
 
@@ -64,10 +67,12 @@ class ConstrainedSolution(Solution):
 
 
 class _Augmented:
-    """The problem with the augmented cost J_rho at fixed multipliers and penalty."""
+    """The problem with the augmented cost J_rho at fixed multipliers and penalty; ``known``: the
+    problem's own derivatives at the member's last derivative request, (xs, us, Derivatives), or
+    None (``_problem_derivatives``)."""
 
-    def __init__(self, problem: Problem, multipliers: np.ndarray, penalty: float):
-        self.problem, self.multipliers, self.penalty = problem, multipliers, penalty
+    def __init__(self, problem: Problem, multipliers: np.ndarray, penalty: float, known: tuple | None = None):
+        self.problem, self.multipliers, self.penalty, self.known = problem, multipliers, penalty, known
         self.multipliers_squared = np.sum(multipliers[None] ** 2, axis=(1, 2))[0]  # sum lambda^2, of every trial's J_rho
         self.x0, self.horizon = problem.x0, problem.horizon
         self.u_lower, self.u_upper = problem.u_lower, problem.u_upper
@@ -167,7 +172,7 @@ def _augmented_derivatives(members: list[_Augmented], xs: np.ndarray, us: np.nda
     """The Derivatives of J_rho (module docstring) of members of one problem, at their stacked
     trajectories, vectorised over the members."""
     problem = members[0].problem
-    d = _stacked(problem, "derivatives", xs, us)
+    d = _problem_derivatives(problem, members, xs, us)
     mu, active, _penalty = _multiplier_terms(problem, members, xs, us)
     cx, cu = _stacked(problem, "constraint_jacobians", xs, us)
     grad_x, hess_x = _state_terms(cx, mu, active)
@@ -181,6 +186,25 @@ def _augmented_derivatives(members: list[_Augmented], xs: np.ndarray, us: np.nda
                           terminal_lx=d.terminal_lx + grad_x[:, -1], terminal_lxx=d.terminal_lxx + hess_x[:, -1],
                           control_constraints=d.control_constraints)
     return [_member(stacked, b) for b in range(len(members))]
+
+
+def _problem_derivatives(problem: Problem, members: list[_Augmented], xs: np.ndarray, us: np.ndarray) -> Derivatives:
+    """The problem's own derivatives at the members' stacked trajectories (``_stacked``). A member
+    asking at the trajectory of its last request has them from there (``_Augmented.known``): an
+    outer iteration restarts at the iterate where the last inner solve converged, whose
+    derivatives it asked for last, and only the multipliers' terms change."""
+    def known(b: int) -> bool:
+        last = members[b].known
+        return last is not None and np.array_equal(last[0], xs[b]) and np.array_equal(last[1], us[b])
+    fresh = [b for b in range(len(members)) if not known(b)]
+    if len(fresh) == len(members):
+        d = _stacked(problem, "derivatives", xs, us)
+    else:
+        computed = _stacked(problem, "derivatives", xs[fresh], us[fresh]) if fresh else None
+        d = _stack([_member(computed, fresh.index(b)) if b in fresh else members[b].known[2] for b in range(len(members))])
+    for b, member in enumerate(members):
+        member.known = (xs[b].copy(), us[b].copy(), _member(d, b))
+    return d
 
 
 def _state_terms(cx: np.ndarray, mu: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -255,7 +279,7 @@ def _constrained(problem: Problem, guess: Guess | None, multipliers: np.ndarray 
                  tolerance: float, max_iterations: int, max_outer: int, inner_tolerance: float, callback):
     """One member of ``solve_constrained_batch``: the outer loop (module docstring) around the
     inner solves' coroutines (``boxddp.iterate``), returning the ConstrainedSolution."""
-    solution, total, previous_violation, stalls = None, 0, np.inf, 0
+    solution, augmented, total, previous_violation, stalls = None, None, 0, np.inf, 0
     outer, reason, converged = 0, "outer iteration limit", False
     for outer in range(1, max_outer + 1):
         if multipliers is None:
@@ -263,7 +287,7 @@ def _constrained(problem: Problem, guess: Guess | None, multipliers: np.ndarray 
             shape = problem.constraints(np.zeros((problem.horizon + 1, nx)),
                                         np.zeros((problem.horizon, len(problem.u_lower)))).shape
             multipliers = np.zeros(shape)
-        augmented = _Augmented(problem, multipliers, penalty)
+        augmented = _Augmented(problem, multipliers, penalty, None if augmented is None else augmented.known)
         inner = None if callback is None else (lambda i, cost, done=total: callback(done + i, cost))
         solution = yield from iterate(augmented, guess, max(1, max_iterations - total), inner_tolerance, inner)
         total += solution.iterations

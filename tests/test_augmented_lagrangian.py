@@ -93,3 +93,33 @@ def test_inactive_constraints_change_nothing():
     assert constrained.outer_iterations == 1
     assert constrained.cost == pytest.approx(free.cost, rel=1e-12)
     assert not constrained.multipliers.any()
+
+
+class CountedBounded(BoundedLinearQuadratic):
+    """BoundedLinearQuadratic counting its derivative calls."""
+
+    calls = 0
+
+    def derivatives(self, xs, us):
+        self.calls += 1
+        return super().derivatives(xs, us)
+
+
+def test_an_outer_iteration_restarts_with_the_derivatives_of_its_iterate(monkeypatch):
+    """An inner solve that converges asked last for the derivatives at its final iterate; the next
+    outer iteration restarts there and has them from that request (``_problem_derivatives``): the
+    same solution as when every request is computed, one call fewer a restart."""
+    import pinbal.solvers.augmented_lagrangian as augmented_lagrangian
+
+    problem = CountedBounded(np.random.default_rng(0), bound=np.inf)
+    problem.bound = 0.5 * np.max(np.abs(solve_constrained(problem).xs[1:, 0]))
+    problem.calls = 0
+    kept = solve_constrained(problem)
+    kept_calls, problem.calls = problem.calls, 0
+    monkeypatch.setattr(augmented_lagrangian, "_problem_derivatives",
+                        lambda problem, members, xs, us: augmented_lagrangian._stacked(problem, "derivatives", xs, us))
+    computed = solve_constrained(problem)
+    for name in ("xs", "us", "multipliers"):
+        assert np.array_equal(getattr(kept, name), getattr(computed, name))
+    assert kept.cost == computed.cost and kept.converged and kept.outer_iterations >= 3
+    assert kept_calls == problem.calls - (kept.outer_iterations - 1)
