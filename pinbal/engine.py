@@ -116,6 +116,35 @@ def behave_as_worker() -> None:
     threadpool_limits(1)
 
 
+@contextmanager
+def interrupts_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM held back in the block and raised as it ends. A process pool forks its
+    workers at its first task: an interrupt between a fork and the pool's record of the child
+    leaves a worker that no ``stop_executor`` reaches and that the interpreter waits for at exit
+    (``pinbal solve --jobs 2`` hung after Ctrl-C, seen once in CI). A worker forked in the block,
+    before its initializer runs, does as a worker does (``behave_as_worker``): ignores Ctrl-C, ends
+    on SIGTERM. Outside the main thread (no signal handlers there) the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    parent, held = os.getpid(), []
+
+    def hold(number: int, _frame) -> None:
+        if os.getpid() != parent:
+            if number == signal.SIGTERM:
+                os._exit(128 + number)
+            return
+        held.append(number)
+    previous = {number: signal.signal(number, hold) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        if held:
+            signal.raise_signal(held[0])
+
+
 def _exit_with_parent(parent: int) -> None:
     while os.getppid() == parent:
         time.sleep(0.5)
@@ -173,7 +202,8 @@ class PoolEngine(Engine):
     def map(self, function: Callable, arguments: Sequence[tuple], on_result: Callable | None = None) -> list:
         """[function(*args) for args in arguments], the tasks queued on the pool at once; every POLL
         seconds the events sent so far delivered, a finished task's before its result."""
-        futures = [self.pool.submit(function, *args) for args in arguments]
+        with interrupts_held():  # the first task forks the workers
+            futures = [self.pool.submit(function, *args) for args in arguments]
         waiting = set(futures)
         while waiting:
             done, waiting = wait(waiting, timeout=POLL, return_when=FIRST_COMPLETED)

@@ -41,7 +41,7 @@ from typing import Callable, Iterator
 import numpy as np
 
 from pinbal.body import Body
-from pinbal.engine import behave_as_worker, stop_executor
+from pinbal.engine import behave_as_worker, interrupts_held, stop_executor
 from pinbal.errors import PinbalError
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BalanceSettings
@@ -125,7 +125,7 @@ class SolvePool:
                         hand_out()
                 change.notify_all()
 
-        with change:
+        with interrupts_held(), change:  # the first batch's first member forks the workers
             for _ in range(min(self.workers, len(front) - 1)):  # this process keeps the first member
                 hand_out()
         try:

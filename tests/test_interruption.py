@@ -182,3 +182,50 @@ def test_ctrl_c_stops_a_shared_solve_and_its_workers(tmp_path):
     while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not kill_survivors(workers), "a worker outlived the interrupted solve"
+
+
+FORK_PAUSE = """
+import sys, time
+import multiprocessing.process
+start = multiprocessing.process.BaseProcess.start
+
+def start_and_pause(self):  # the window between a worker's fork and its pool's record of it, widened
+    start(self)
+    time.sleep(2.0)
+
+multiprocessing.process.BaseProcess.start = start_and_pause
+from pinbal.cli import main
+sys.argv = ["pinbal", *sys.argv[1:]]
+main()
+"""
+
+
+@pytest.mark.parametrize("command", [
+    ("solve", "--body", "two_link", "--foot-scale", "0.5", "--push", "-20", "--jobs", "2", "--quiet"),  # pinbal.solve_pool
+    ("reproduce", "--body", "one_link", "--no-figures", "--jobs", "2"),  # pinbal.engine.PoolEngine
+], ids=["solve", "reproduce"])
+def test_ctrl_c_while_the_pool_forks_its_worker(tmp_path, command):
+    """Ctrl-C after a pool has forked a worker and before it has recorded it (the parent paused
+    there for 2 s): pinbal exits 130 and the workers are gone. Without ``engine.interrupts_held`` no
+    stop reaches that worker, and pinbal waits for it at exit (once in CI, the test above timed
+    out so)."""
+    out = ("--out", str(tmp_path / "out")) if command[0] == "reproduce" else ()
+    with open(tmp_path / "stderr", "w") as stream:
+        process = subprocess.Popen([sys.executable, "-c", FORK_PAUSE, *command, *out], stdout=subprocess.DEVNULL, stderr=stream,
+                                   start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 120
+    while not (workers := children(process.pid)):
+        assert process.poll() is None and time.monotonic() < deadline, "the solve ended before it forked a worker"
+        time.sleep(0.05)
+    time.sleep(0.5)  # within the pause
+    os.killpg(process.pid, signal.SIGINT)
+    try:
+        status = process.wait(timeout=30)
+    finally:
+        kill_survivors([process.pid, *children(process.pid)])
+    assert status == 128 + signal.SIGINT
+    assert "pinbal: interrupted" in (tmp_path / "stderr").read_text()
+    deadline = time.monotonic() + 5
+    while any(alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not kill_survivors(workers), "a worker outlived the interrupted solve"
