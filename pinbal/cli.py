@@ -221,8 +221,9 @@ def solve(**options):
     Climbs a ladder of pushes (2.5 N s apart) up to --push, screening several initial guesses
     at each rung, with the joint bounds as constraints; then simulates the plan's feedback law
     on the body with its joint stops. Progress goes to stderr (a live line on a terminal). On 2
-    cores: a second or less for most pushes, up to half a minute for the largest on the four-link
-    body with the half foot.
+    cores the ladder takes a second or less for most pushes (78 of the 120 grid pushes of the
+    built-in bodies), up to 20 s for the largest on the four-link body with the half foot; the
+    command adds 1.5-2 s of start-up (imports, the compiled kernels' cache).
 
     \b
     Examples:
