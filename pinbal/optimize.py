@@ -336,6 +336,16 @@ def _rung_watch(live: Callable[[str], None] | None, label: str, started: float) 
     return watch
 
 
+def _search_line(limit_passed: bool, again: bool, neighbour: bool) -> str:
+    """The progress line of a rung's search: the cheap one beyond the limit, or the guesses screened
+    (the neighbour's only on a push attempted ``again``, whose LQR screens ``best_of`` kept)."""
+    if limit_passed:
+        return "the cheap search beyond the last push without a plan"
+    if again:
+        return "screening the neighbour's two guesses (the LQR's screens kept from the last attempt)"
+    return "screening the LQR, the LQR plan" + (" and the neighbour's two guesses" if neighbour else "")
+
+
 def _verdict(rung: float, solution: Solution, seed: str, count: int, ranked: tuple, halve_to: float | None) -> str:
     """The progress line of a solved rung: falls or balances, the plan's cost, the winning guess."""
     solution_falls, infeasible, _ = ranked
@@ -377,10 +387,8 @@ def ladder_solutions(
         can_halve = previous is not None and not (previous_falls or limit_passed) and halvings < MAX_HALVINGS
         label = f"{rung:+.3f} N s (rung {done + 1}/{done + len(pending) + 1}"
         if progress is not None:
-            how = ("the cheap search beyond the last push without a plan" if limit_passed else
-                   "screening the neighbour's two guesses (the LQR's screens kept from the last attempt)" if rung in memos
-                   else "screening the LQR, the LQR plan" + (" and the neighbour's two guesses" if previous is not None else ""))
-            progress(f"{label}, {time.perf_counter() - started:.1f} s): {how}")
+            progress(f"{label}, {time.perf_counter() - started:.1f} s): "
+                     f"{_search_line(limit_passed, rung in memos, previous is not None)}")
         watch = _rung_watch(live, label + ")", started)
         if limit_passed:
             seed, found, count = beyond_limit(problem, previous, watch, pool)
