@@ -235,14 +235,17 @@ def stop_executor(pool: ProcessPoolExecutor) -> None:
     """Cancel a process pool's queued tasks and kill its running ones (left alone, the pool would
     wait for them)."""
     workers = list(pool._processes.values())  # no public handle on them before Python 3.14
-    manager = pool._executor_manager_thread
+    manager, results = pool._executor_manager_thread, pool._result_queue
     pool.shutdown(wait=False, cancel_futures=True)
     for worker in workers:
         worker.terminate()
     for worker in workers:
         worker.join()
     if manager is not None:  # else its exit races the interpreter's (EBADF on its wake-up pipe)
-        manager.join(timeout=5)
+        manager.join(timeout=1)
+        if manager.is_alive():  # reading a result that a killed worker left half-sent, it would wait
+            results._writer.close()  # forever (and the interpreter's exit for it): end the pipe
+            manager.join(timeout=5)
 
 
 @contextmanager

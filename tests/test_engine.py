@@ -189,3 +189,29 @@ def test_bad_library_and_engine_options_are_one_line_and_status_2(tmp_path, argu
     assert done.stderr.startswith("pinbal: error:") and len(done.stderr.strip().splitlines()) == 1
     assert message in done.stderr
     assert not (tmp_path / "cache").exists()
+
+
+def _large_result(size: int) -> bytes:
+    return bytes(size)
+
+
+def test_stop_ends_the_pool_while_a_worker_sends_its_result():
+    """A worker killed while it sends a large result leaves a half-sent message: the pool's manager
+    thread would wait for its rest forever, and the interpreter's exit for the thread. stop_executor
+    ends the result pipe then, so the thread ends (seen in CI: pinbal solve --jobs 2 hung at exit
+    after Ctrl-C)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from pinbal.engine import stop_executor
+
+    pool = ProcessPoolExecutor(1)
+    pool.submit(_large_result, 1).result()  # the worker started
+    manager, results = pool._executor_manager_thread, pool._result_queue
+    pool.submit(_large_result, 400_000_000)
+    time.sleep(0.6)  # the worker pickles and writes 400 MB into a 64 kB pipe, read as it goes
+    try:
+        stop_executor(pool)
+        assert not manager.is_alive()
+    finally:
+        results._writer.close()  # a failing test must not hang the test session
+        manager.join(timeout=5)
