@@ -7,6 +7,7 @@ through ``LAZY_COMMANDS``. Every PinbalError and SolverError is printed as one l
 """
 from __future__ import annotations
 
+import gc
 import importlib
 import json
 import os
@@ -459,6 +460,15 @@ def main() -> None:
     Ctrl-C (SIGINT) and SIGTERM unwind, clean-ups included, and exit with status 128 + the signal."""
     signal.signal(signal.SIGTERM, _raise_terminated)
     try:
+        status = _command()
+    finally:
+        gc.freeze()  # exit without the collection of numba's and Pinocchio's objects: 0.2-0.4 s of start-up
+    sys.exit(status)
+
+
+def _command() -> int:
+    """The command's exit status (``main``)."""
+    try:
         status = cli.main(standalone_mode=False)
     except (click.exceptions.Abort, Terminated) as stop:  # click turns KeyboardInterrupt into Abort
         click.echo("pinbal: interrupted", err=True)
@@ -468,7 +478,7 @@ def main() -> None:
         sys.exit(2)
     except (PinbalError, SolverError) as error:
         _fail(error)
-    sys.exit(status if isinstance(status, int) else 0)
+    return status if isinstance(status, int) else 0
 
 
 if __name__ == "__main__":
