@@ -7,6 +7,7 @@ through ``LAZY_COMMANDS``. Every PinbalError and SolverError is printed as one l
 """
 from __future__ import annotations
 
+import contextlib
 import gc
 import importlib
 import json
@@ -95,14 +96,28 @@ def _notice_first_compile() -> None:
         click.echo(FIRST_COMPILE, err=True)
 
 
+@contextlib.contextmanager
+def _collections_paused():
+    """The garbage collector off inside, and every object made so far frozen after (``gc.freeze``:
+    no later collection walks it). Imports make some 10^5 objects that live to the exit; collecting
+    them, during the imports and again while numba loads its kernels, took 0.15 s of a command."""
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.freeze()
+
+
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False, support="box", friction=DEFAULT.friction, jobs=1):
-    from threadpoolctl import threadpool_limits
+    with _collections_paused():  # Pinocchio, numba and scipy: imported when a command runs
+        from threadpoolctl import threadpool_limits
 
-    from pinbal.body import load_body  # Pinocchio and numba: imported when a command runs
-    from pinbal.live_line import LiveLine
-    from pinbal.results import write_json
-    from pinbal.run import run_push, save_run
+        from pinbal.body import load_body
+        from pinbal.live_line import LiveLine
+        from pinbal.results import write_json
+        from pinbal.run import run_push, save_run
 
     try:
         if not 0.1 < horizon <= MAX_HORIZON:
