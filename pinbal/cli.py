@@ -239,7 +239,7 @@ def solve(**options):
     on the body with its joint stops. Progress goes to stderr (a live line on a terminal). On 2
     cores the ladder takes a second or less for most pushes (78 of the 120 grid pushes of the
     built-in bodies), up to 20 s for the largest on the four-link body with the half foot; the
-    command adds 1.5-2 s of start-up (imports, the compiled kernels' cache).
+    command adds about 1.2 s of start-up (imports, the compiled kernels' cache).
 
     \b
     Examples:

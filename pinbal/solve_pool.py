@@ -12,7 +12,8 @@ Members are shared once a batch has taken SHARE_AFTER: until then this process s
 after another, and from the member that finds its batch past SHARE_AFTER on, the rest of that
 batch and every later batch are shared. A small push's solves last milliseconds: the fork (about
 10 ms, and as much again while both processes copy the pages they write) and each member's
-transfer (about 2 ms) would cost more than they save. The first costly batch comes suddenly (on
+transfer (about 2 ms) would cost more than they save; the process's first solve, which also loads
+numba's cached kernels, is not counted. The first costly batch comes suddenly (on
 the two-link body with the half foot, a 3 s refine right after rungs of 0.05 s; on the four-link
 body, the first rung's screens), so the test is by member within a batch, not by rung. Measured
 over the 120 pushes of ``bench/one_push.py --jobs 2``: SHARE_AFTER 0.05 s against 0.1 s, 165 s
@@ -50,6 +51,7 @@ from pinbal.solvers.boxddp import Guess
 
 SHARE_AFTER = 0.05  # s: a batch is shared from the member at which it has taken longer (module docstring)
 _WORKER: dict = {}  # a worker's body and its last problem
+_loaded = False  # whether this process has solved once (its first solve also loads numba's cached kernels)
 
 
 def _adopt(body: Body) -> None:
@@ -83,6 +85,7 @@ class SolvePool:
         every later batch are shared."""
         if problem.body is not self.body:
             raise ValueError("a SolvePool solves problems of the body its workers were forked with")
+        global _loaded
         if self.sharing:
             return self._shared(problem, guesses, multipliers, penalties, iterations, callbacks)
         started, results = time.perf_counter(), []
@@ -93,6 +96,8 @@ class SolvePool:
                                               iterations, callbacks[index:])
             results.append(solve_constrained(problem, guesses[index], multipliers[index], penalties[index],
                                              max_iterations=iterations, callback=callbacks[index]))
+            if not _loaded:  # numba's loading (0.1-0.2 s) is the process's, not the batch's: not counted
+                _loaded, started = True, time.perf_counter()
         self.sharing = time.perf_counter() - started > SHARE_AFTER
         return results
 

@@ -6,8 +6,11 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -126,3 +129,26 @@ def test_one_job_is_no_pool_and_zero_is_refused():
     with pytest.raises(ValueError, match="at least 1"):
         with solve_pool(body, 0):
             pass
+
+
+FIRST_BATCH = """
+import multiprocessing
+from pinbal.body import load_body
+from pinbal.optimize import lqr_guess
+from pinbal.problem import BalanceProblem
+from pinbal.solve_pool import solve_pool
+from pinbal.solvers.augmented_lagrangian import PENALTY_START
+body = load_body("one_link")
+problem = BalanceProblem(body, 2.5)
+with solve_pool(body, 2) as pool:
+    pool.solves(problem, [lqr_guess(problem)] * 3, [None] * 3, [PENALTY_START] * 3, 5, [None] * 3)
+    print(pool.sharing, len(multiprocessing.active_children()))
+"""
+
+
+def test_the_first_solve_of_a_process_loading_the_kernels_does_not_make_its_batch_shared():
+    """A new process's first solve loads numba's cached kernels (0.1-0.2 s, past SHARE_AFTER); the
+    batch of a small push stays in the process all the same: no worker forked."""
+    shown = subprocess.run([sys.executable, "-c", FIRST_BATCH], capture_output=True, text=True, check=True,
+                           cwd=Path(__file__).parent.parent)
+    assert shown.stdout.split() == ["False", "0"]
