@@ -51,7 +51,7 @@ from pinbal.solvers.boxddp import Guess
 
 SHARE_AFTER = 0.05  # s: a batch is shared from the member at which it has taken longer (module docstring)
 _WORKER: dict = {}  # a worker's body and its last problem
-_loaded = False  # whether this process has solved once (its first solve also loads numba's cached kernels)
+_loaded = False  # whether a SolvePool of this process has solved (the first solve loads numba's kernels, if nothing did before)
 
 
 def _adopt(body: Body) -> None:
