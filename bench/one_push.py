@@ -68,9 +68,12 @@ def command_seconds(name: str, foot: float, push: float, jobs: int) -> float:
     """Wall time of ``pinbal solve`` (the console script beside this interpreter) at one push."""
     pinbal = Path(sys.executable).with_name("pinbal")
     started = time.perf_counter()
-    subprocess.run([str(pinbal), "solve", "--body", name, "--push", f"{push:g}", "--foot-scale", f"{foot:g}",
-                    "--jobs", str(jobs), "--quiet"], check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - started
+    done = subprocess.run([str(pinbal), "solve", "--body", name, "--push", f"{push:g}", "--foot-scale", f"{foot:g}",
+                           "--jobs", str(jobs), "--quiet"], capture_output=True, text=True)
+    seconds = time.perf_counter() - started
+    if done.returncode != 0:
+        raise SystemExit(f"pinbal solve failed (status {done.returncode}): {done.stderr}")
+    return seconds
 
 
 if __name__ == "__main__":
