@@ -12,6 +12,7 @@ way gives the same solution and cost (``pinbal.urdf_check``).
 """
 from __future__ import annotations
 
+import difflib
 import os
 import sys
 import tempfile
@@ -69,13 +70,15 @@ def urdf_path_of(body: str | Path) -> Path:
         return _packaged(f"{body}.urdf")
     path = Path(body)
     if path.suffix.lower() != ".urdf" and not path.exists():
-        from pinbal.sagittal import cached_urdf, is_robot_name
+        from pinbal.sagittal import cached_urdf, is_robot_name, unknown_robot_hint
 
         if is_robot_name(str(body)):  # an example-robot-data model, reduced once and cached
             return cached_urdf(str(body))
+        near = difflib.get_close_matches(str(body), BUILT_IN_BODIES, n=1)
         raise InputError(
             f"unknown body '{body}': use one of {', '.join(BUILT_IN_BODIES)}, an example-robot-data "
             "humanoid (pinbal bodies) or a path to a URDF file"
+            + (f"; did you mean {near[0]}?" if near else unknown_robot_hint(str(body)))
         )
     return path
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import click
 
-from pinbal.errors import InputError, PinbalError, Terminated
+from pinbal.errors import FileSystemError, InputError, PinbalError, Terminated
 from pinbal.settings import BUILT_IN_BODIES, DEFAULT, SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
 
@@ -450,14 +450,25 @@ def sagittal(robot, out_path, arms, joints, fill):
 
 @cli.command()
 def bodies():
-    """The built-in bodies and the example-robot-data humanoids `pinbal sagittal` reduces."""
-    from pinbal.body import describe_body, load_body
-    from pinbal.sagittal import HUMANOIDS, describe
+    """The built-in bodies and the installed example-robot-data's humanoids, which --body and
+    `pinbal sagittal` reduce (found in the package and described once, then read from the cache)."""
+    from tqdm import tqdm
 
-    click.echo(f"{'body':<16} {'joints':>6} {'mass (kg)':>10} {'height (m)':>10}  sagittal chain")
-    for name in BUILT_IN_BODIES + HUMANOIDS:
-        row = describe_body(load_body(name)) if name in BUILT_IN_BODIES else describe(name)
-        click.echo(f"{name:<16} {row['joints']:>6} {row['mass']:>10.2f} {row['height']:>10.2f}  {row['chain']}")
+    from pinbal.body import describe_body, load_body
+    from pinbal.sagittal import describe, humanoids, robot_names, unknown_robot_hint
+
+    click.echo(f"{'body':<26} {'joints':>6} {'mass (kg)':>10} {'height (m)':>10}  sagittal chain")
+    for name in BUILT_IN_BODIES:
+        _echo_body_row(name, describe_body(load_body(name)))
+    if not robot_names():
+        click.echo(f"pinbal: no humanoids{unknown_robot_hint('')}", err=True)
+        return
+    for name in tqdm(humanoids(), desc="example-robot-data humanoids", unit="model", leave=False):
+        _echo_body_row(name, describe(name))
+
+
+def _echo_body_row(name: str, row: dict) -> None:
+    click.echo(f"{name:<26} {row['joints']:>6} {row['mass']:>10.2f} {row['height']:>10.2f}  {row['chain']}")
 
 
 def _raise_terminated(signum, frame):
@@ -493,6 +504,8 @@ def _command() -> int:
         sys.exit(2)
     except (PinbalError, SolverError) as error:
         _fail(error)
+    except OSError as error:  # one the writes do not name (atomic_write's are FileSystemErrors)
+        _fail(FileSystemError(f"{error.filename}: {error.strerror}" if error.filename else str(error)))
     return status if isinstance(status, int) else 0
 
 

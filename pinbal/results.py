@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
+from pinbal.errors import FileSystemError
 from pinbal.strategy import strategy_of
 
 if TYPE_CHECKING:  # for the annotations only: pinbal.problem imports Pinocchio
@@ -126,17 +127,23 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
 
     A process killed mid-write (SIGKILL, or a pool worker stopped by SIGTERM) leaves its temporary
     file behind; readers open results by name, never these, and ``remove_partial_files`` deletes them.
+    An OSError (a full disk, an unwritable folder) is a FileSystemError naming ``path``, the
+    temporary file deleted.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{PARTIAL}", suffix=path.suffix)
-    os.close(handle)
+    temporary = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{PARTIAL}", suffix=path.suffix)
+        os.close(handle)
         write(Path(temporary))
         os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's 0600 would ignore the user's umask
         os.replace(temporary, path)
+    except OSError as error:
+        where = f" ({error.filename})" if error.filename and str(error.filename) not in (str(path), temporary) else ""
+        raise FileSystemError(f"cannot write {path}: {error.strerror or error}{where}") from error
     finally:
-        if os.path.exists(temporary):
+        if temporary is not None and os.path.exists(temporary):
             os.unlink(temporary)
 
 

@@ -28,6 +28,9 @@ turn each link by it, and the bounds are shifted by it (``Reduction.stance``, ne
 """
 from __future__ import annotations
 
+import contextlib
+import difflib
+import json
 import os
 import sys
 from dataclasses import dataclass, field
@@ -37,9 +40,9 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.errors import InputError
+from pinbal.results import atomic_write
 from pinbal.urdf_check import conforming_urdf
 
-HUMANOIDS = ("human", "talos", "g1", "romeo", "icub", "simple_humanoid")  # the ones `pinbal bodies` lists
 SAGITTAL_JOINTS = ("ankle", "knee", "hip", "shoulder")
 LEVEL_OF = {"ankle": 1, "knee": 2, "hip": 3, "shoulder": 4}  # foot 0, shank 1, thigh 2, trunk 3, arm 4
 LINK_OF_LEVEL = {1: "shank", 2: "thigh", 3: "trunk", 4: "arm"}
@@ -75,27 +78,83 @@ class Reduction:
     stance: dict[str, float] = field(default_factory=dict)  # angle from neutral of pinbal's upright
 
 
+def robot_names() -> tuple[str, ...]:
+    """The names of the installed example-robot-data's models (none when its loaders, the Python
+    module ``example_robot_data``, are not installed)."""
+    try:
+        from example_robot_data.robots_loader import ROBOTS
+    except ImportError:
+        return ()
+    return tuple(ROBOTS)
+
+
 def is_robot_name(name: str) -> bool:
     """Whether example-robot-data has a model of that name."""
-    from example_robot_data.robots_loader import ROBOTS
+    return name in robot_names()
 
-    return name in ROBOTS
+
+def unknown_robot_hint(name: str) -> str:
+    """What to add of a name that is no example-robot-data model: ``; `` and the loaders to install,
+    or the nearest names ('' if none is near)."""
+    names = robot_names()
+    if not names:
+        return "; example-robot-data's loaders are not installed (pip install example-robot-data-loaders)"
+    near = difflib.get_close_matches(name, names, n=3)
+    return f"; did you mean {' or '.join(near)}?" if near else ""
 
 
 def load_robot(name: str):
     """The example-robot-data RobotWrapper of ``name`` (its model, collision and visual models)."""
     if not is_robot_name(name):
-        raise InputError(f"unknown robot '{name}': example-robot-data has no such model "
-                         f"(its humanoids: {', '.join(HUMANOIDS)})")
+        raise InputError(f"unknown robot '{name}': example-robot-data has no such model (pinbal bodies lists its "
+                         f"humanoids){unknown_robot_hint(name)}")
     import example_robot_data
 
     return example_robot_data.load(name)
 
 
-def reduce_robot(name: str, joints=SAGITTAL_JOINTS, arms: bool = True, default: bool = False) -> Reduction:
-    """Reduce robot ``name``; missing data (limits, efforts, sole, shoulder) is an InputError naming
-    it, or with ``default`` is filled in (and listed in ``Reduction.filled``)."""
-    robot = load_robot(name)
+def humanoids() -> tuple[str, ...]:
+    """The installed example-robot-data's bipeds: the models with a free-flyer root whose tree, at
+    neutral, stands on a left and a right foot, each leg with hip, knee and ankle pitch joints (the
+    legs ``reduce_robot`` finds). Only their kinematics is read (no meshes), from the URDF, or
+    through the package's loader for the models it builds in code; cached in ``cache_folder()``."""
+    index = cache_folder() / "humanoids.json"
+    with contextlib.suppress(OSError, ValueError):
+        return tuple(json.loads(index.read_text()))
+    from example_robot_data.robots_loader import ROBOTS
+
+    names = tuple(name for name, loader in ROBOTS.items() if loader.free_flyer and _stands_on_two_legs(name, loader))
+    with contextlib.suppress(OSError):  # an unwritable cache only costs the next call the same second
+        index.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(index, lambda tmp: tmp.write_text(json.dumps(names)))
+    return names
+
+
+def _stands_on_two_legs(name: str, loader) -> bool:
+    """Whether the model of ``loader`` (an example-robot-data RobotLoader class) has ``_legs``."""
+    from example_robot_data.robots_loader import RobotLoader, getModelPath
+
+    try:
+        if any("__init__" in vars(kind) for kind in loader.__mro__ if kind not in (RobotLoader, object)):
+            model = loader().robot.model  # built in code (the human's base turned, talos_legs reduced)
+        elif loader.urdf_filename:
+            relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+            model = pin.buildModelFromUrdf(os.path.join(getModelPath(relative), relative), pin.JointModelFreeFlyer())
+        else:
+            return False  # an SDF model: Pinocchio's SDF reader is not built in the PyPI wheel
+        data = model.createData()
+        _place(model, data, pin.neutral(model))
+        _legs(name, model, data)
+    except (InputError, ImportError, RuntimeError, ValueError, OSError):
+        return False
+    return True
+
+
+def reduce_robot(name: str, joints=SAGITTAL_JOINTS, arms: bool = True, default: bool = False, robot=None) -> Reduction:
+    """Reduce robot ``name`` (its RobotWrapper ``robot``, loaded if not given); missing data (limits,
+    efforts, sole, shoulder) is an InputError naming it, or with ``default`` is filled in (and listed
+    in ``Reduction.filled``)."""
+    robot = robot or load_robot(name)
     model, data = robot.model, robot.model.createData()
     if model.njoints < 2 or model.joints[1].shortname() != "JointModelFreeFlyer":
         raise InputError(f"{name} has a fixed base: pinbal reduces standing bipeds (a free-flyer root on two legs)")
@@ -467,7 +526,11 @@ def cached_urdf(name: str) -> Path:
 
 def describe(name: str) -> dict:
     """``pinbal bodies``' row of a humanoid: joints, mass, height (m, sole to top), and the
-    sagittal chain (``pinbal.body.describe_body`` gives a pinbal body's)."""
+    sagittal chain (``pinbal.body.describe_body`` gives a pinbal body's); cached in
+    ``cache_folder()``, as loading a model's meshes takes seconds."""
+    row_file = cache_folder() / f"{name}.row.json"
+    with contextlib.suppress(OSError, ValueError):
+        return json.loads(row_file.read_text())
     robot = load_robot(name)
     model = robot.model
     try:
@@ -483,5 +546,9 @@ def describe(name: str) -> dict:
         height = float(top - reduction.sole[2])
     except InputError as error:
         chain, height = f"not reducible: {error}", float("nan")
-    return {"joints": model.nv - 6 if model.joints[1].shortname() == "JointModelFreeFlyer" else model.nv,
-            "mass": float(sum(i.mass for i in model.inertias)), "height": height, "chain": chain}
+    row = {"joints": model.nv - 6 if model.joints[1].shortname() == "JointModelFreeFlyer" else model.nv,
+           "mass": float(sum(i.mass for i in model.inertias)), "height": height, "chain": chain}
+    with contextlib.suppress(OSError):
+        row_file.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(row_file, lambda tmp: tmp.write_text(json.dumps(row)))
+    return row

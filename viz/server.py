@@ -114,7 +114,8 @@ def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
         overlay_file.write_text("", encoding="utf-8")
         command = [sys.executable, "-u", "-m", "pinbal.viz.server", "--overlay", str(overlay_file)]
         command += [] if port is None else ["--port", str(port)]
-        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                                   cwd=_folder_of_pinbal())
         try:
             lines = dict(_read_line(process) for _ in range(2))
             yield MeshcatServer(process, lines["zmq_url"], lines["web_url"], overlay_file)
@@ -124,15 +125,21 @@ def meshcat_server(port: int | None = None) -> Iterator[MeshcatServer]:
             process.stdout.close()
 
 
+def _folder_of_pinbal() -> Path:
+    """The folder holding this process's pinbal package. ``python -m`` puts the child's working
+    folder first on its sys.path: started from a checkout, whose pinbal/ folder lacks pinbal.viz
+    (the installed package maps viz/ into it), the child would import the checkout instead."""
+    import pinbal
+
+    return Path(pinbal.__file__).resolve().parent.parent
+
+
 def write_static_html(viewer: meshcat.Visualizer, path: str | Path, overlay: str = "") -> Path:
     """Write the viewer's scene (and its animation), atomically, as a self-contained page that opens
-    offline, with the HTML ``overlay`` before its ``</body>``."""
+    offline, with the HTML ``overlay`` before its ``</body>`` (FileSystemError if it cannot)."""
     path = Path(path)
-    try:
-        page = with_overlay(viewer.static_html(), overlay)
-        atomic_write(path, lambda tmp: tmp.write_text(page, encoding="utf-8"))
-    except OSError as error:
-        raise InputError(f"cannot write {path}: {error.strerror}") from error
+    page = with_overlay(viewer.static_html(), overlay)
+    atomic_write(path, lambda tmp: tmp.write_text(page, encoding="utf-8"))
     return path
 
 
