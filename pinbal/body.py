@@ -66,6 +66,8 @@ class Body:
 
 def urdf_path_of(body: str | Path) -> Path:
     """The URDF file of a built-in body name, or ``body`` itself as a path."""
+    if not str(body).strip():
+        raise InputError("the body is empty: give a body's name (pinbal bodies lists them) or a URDF file's path")
     if str(body) in BUILT_IN_BODIES:
         return _packaged(f"{body}.urdf")
     path = Path(body)

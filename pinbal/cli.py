@@ -124,6 +124,7 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
             raise InputError(f"horizon {horizon} s is outside (0.1, {MAX_HORIZON:g}] s")
         if jobs < 1:
             raise InputError(f"--jobs must be at least 1, not {jobs}")
+        _check_friction_needs_contact(support)
         settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
                                    friction=friction)
         body = load_body(body_name, foot_scale)
@@ -317,6 +318,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
     from pinbal.body import load_body
 
     try:
+        _check_friction_needs_contact(support)
         BalanceSettings(support=support, friction=friction)  # checks them, one line on a bad one
         for body in bodies:  # an example-robot-data name is reduced here, once, before the workers start
             load_body(body)
@@ -343,6 +345,23 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
     click.echo(f"claims: {headline(report['claims'])} Exchange improvements: "
                f"{sum(len(r['log']['improvements']) for r in report['results'])}; "
                f"{report['timing']['seconds']:.0f} s; written to {out_dir}")
+
+
+def _push_or_none(push: float | None) -> str:
+    """A push of the reproduction's lines (-12.5), or "none" when nothing on the grid did it."""
+    return "none" if push is None else f"{push:g}"
+
+
+def _count(n: int, one: str, many: str) -> str:
+    """'1 round', '2 rounds'."""
+    return f"{n} {one if n == 1 else many}"
+
+
+def _check_friction_needs_contact(support: str) -> None:
+    """An InputError when --friction is given without --support contact (the box ignores it)."""
+    if support != "contact" and click.get_current_context().get_parameter_source("friction") is not \
+            click.core.ParameterSource.DEFAULT:
+        raise InputError("--friction applies to the foot's contact: add --support contact")
 
 
 def _check_engine(jobs, engine, address):

@@ -50,6 +50,8 @@ def test_a_user_urdf_runs(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--body", "nobody"], "unknown body 'nobody'"),
+    (["--body", ""], "the body is empty: give a body's name"),
+    (["--friction", "0.5"], "--friction applies to the foot's contact: add --support contact"),
     (["--push", "abc"], "'abc' is not a valid float"),
     (["--push", "nan"], "not a finite number"),
     (["--push", "1e6"], "not a finite number within"),
