@@ -27,7 +27,7 @@ def main() -> None:
     closed_loop = simulate(problem.dynamics, problem.x0, policy, problem.horizon)
     optimum = pinbal.solve_push(body, PUSH, SETTINGS).solution
     print(f"policy at {PUSH:+g} N s: {'falls' if closed_loop.falls else 'balances'}, "
-          f"cost {problem.cost(closed_loop.xs, closed_loop.us):.4f}, its own optimum {optimum.cost:.4f}")
+          f"cost {problem.cost(closed_loop.xs, closed_loop.tau):.4f}, its own optimum {optimum.cost:.4f}")
 
 
 if __name__ == "__main__":

@@ -98,11 +98,11 @@ def summarise(problem: BalanceProblem, controller: str, sim: Simulation, free: S
         details.update(support="contact", friction=problem.contact.friction, **problem.contact.extremes(sim))
     return Summary(
         body=body.source, push=float(problem.push), foot_scale=body.foot_scale, controller=controller,
-        cost=problem.cost(sim.xs, sim.us), falls=bool(sim.falls), ankle_saturated=sim.ankle_saturated,
+        cost=problem.cost(sim.xs, sim.tau), falls=bool(sim.falls), ankle_saturated=sim.ankle_saturated,
         strategy=strategy_of(body.joint_roles, sim.q, problem.push),
         stop_impulse=sim.stop_impulse, stops_reached=sim.stops_reached, joints=list(body.joint_names),
         q_min=sim.q.min(axis=0).tolist(), q_max=sim.q.max(axis=0).tolist(),
-        tau_peak=np.abs(sim.us).max(axis=0).tolist(), tau0=sim.us[0].tolist(), first_motion=first_motion(sim.q),
+        tau_peak=np.abs(sim.tau).max(axis=0).tolist(), tau0=sim.tau[0].tolist(), first_motion=first_motion(sim.q),
         horizon=problem.horizon * problem.dt, velocity_weight=problem.criterion.velocity_weight, **details,
     )
 

@@ -43,11 +43,13 @@ Controller = Callable[[int, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class Simulation:
-    """A closed loop on the nonlinear model, with what the fall, saturation and stop rules say of it."""
+    """A closed loop on the nonlinear model, with what the fall, saturation and stop rules say of it:
+    the times t (s), the states xs = (q, v) and the torques tau applied, as in the trajectory file
+    (``pinbal.trajectory_file``)."""
 
     t: np.ndarray  # (N+1,)
-    xs: np.ndarray  # (N+1, 2n)
-    us: np.ndarray  # (N, n), the torques applied (clipped)
+    xs: np.ndarray  # (N+1, 2n), the states (q, v): rad, rad/s
+    tau: np.ndarray  # (N, n), the torques applied (clipped), N m; tau[i] acts over [t_i, t_i+1)
     falls: bool
     ankle_saturated: bool
     impulses: np.ndarray  # (N, n), the stops' impulses at each step (N m s)
@@ -68,12 +70,12 @@ class Simulation:
     @property
     def q(self) -> np.ndarray:
         """The joint angles (N+1, n)."""
-        return self.xs[:, : self.us.shape[1]]
+        return self.xs[:, : self.tau.shape[1]]
 
     @property
     def v(self) -> np.ndarray:
         """The joint velocities (N+1, n)."""
-        return self.xs[:, self.us.shape[1] :]
+        return self.xs[:, self.tau.shape[1] :]
 
 
 def tipped(body: Body, xs: np.ndarray) -> bool:
@@ -90,9 +92,9 @@ def falls(body: Body, xs: np.ndarray) -> bool:
     return tipped(body, xs) or bool(np.max(np.abs(xs[-1, : body.nq])) > FALL_TOLERANCE)
 
 
-def ankle_saturated(body: Body, us: np.ndarray) -> bool:
-    """The saturation rule (module docstring) on the applied torques."""
-    return bool(np.max(np.abs(us[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
+def ankle_saturated(body: Body, tau: np.ndarray) -> bool:
+    """The saturation rule (module docstring) on the applied torques tau (N, n)."""
+    return bool(np.max(np.abs(tau[:, 0])) >= SATURATION_FRACTION * body.tau_limit[0])
 
 
 def cop_saturated(contact: Contact, wrenches: np.ndarray) -> bool:
@@ -104,13 +106,13 @@ def cop_saturated(contact: Contact, wrenches: np.ndarray) -> bool:
 
 def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int, stops: bool = True,
              contact: Contact | None = None) -> Simulation:
-    """Run u_i = clip(controller(i, x_i)) from x0 for ``steps`` steps; ``stops=False`` leaves out
+    """Run tau_i = clip(controller(i, x_i)) from x0 for ``steps`` steps; ``stops=False`` leaves out
     the joint stops (the plan's model: what the closed loop would do without them); ``contact``:
     the foot as a real support (the module docstring)."""
     body, n = dynamics.body, dynamics.n
     lower, upper = (-body.tau_limit, body.tau_limit) if contact is None else (contact.u_lower, contact.u_upper)
     xs = np.empty((steps + 1, 2 * n))
-    us = np.zeros((steps, n))
+    tau = np.zeros((steps, n))
     impulses = np.zeros((steps, n))
     wrenches = None if contact is None else np.full((steps, 3), np.nan)
     failure = None
@@ -120,20 +122,20 @@ def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: 
             xs[i:] = np.concatenate((xs[i, :n], np.zeros(n)))
             xs[i:, 0] = np.clip(xs[i, 0], body.q_lower[0], body.q_upper[0])
             break
-        us[i] = np.clip(controller(i, xs[i]), lower, upper)
+        tau[i] = np.clip(controller(i, xs[i]), lower, upper)
         if contact is not None:
-            us[i], failure = supported_torque(contact, xs[i], us[i])
+            tau[i], failure = supported_torque(contact, xs[i], tau[i])
             if failure is not None:  # the foot leaves its support: the model ends here
                 xs[i + 1:] = xs[i]
                 break
-            wrenches[i] = contact.wrench(xs[i, :n], xs[i, n:], us[i])
+            wrenches[i] = contact.wrench(xs[i, :n], xs[i, n:], tau[i])
         if stops:
-            xs[i + 1], impulses[i] = dynamics.physical_step(xs[i], us[i])
+            xs[i + 1], impulses[i] = dynamics.physical_step(xs[i], tau[i])
         else:
-            xs[i + 1] = dynamics.step(xs[i], us[i])
+            xs[i + 1] = dynamics.step(xs[i], tau[i])
     t = dynamics.dt * np.arange(steps + 1)
-    saturated = ankle_saturated(body, us) if contact is None else cop_saturated(contact, wrenches)
-    return Simulation(t, xs, us, falls(body, xs) or failure is not None, saturated, impulses,
+    saturated = ankle_saturated(body, tau) if contact is None else cop_saturated(contact, wrenches)
+    return Simulation(t, xs, tau, falls(body, xs) or failure is not None, saturated, impulses,
                       body.joint_names, wrenches, failure)
 
 
@@ -161,7 +163,8 @@ def supported_torque(contact: Contact, x: np.ndarray, u: np.ndarray) -> tuple[np
 
 
 def feedback_controller(xs: np.ndarray, us: np.ndarray, K: np.ndarray) -> Controller:
-    """The optimized trajectory's local law u = us_i + K_i (x - xs_i)."""
+    """The optimized trajectory's local law tau = us_i + K_i (x - xs_i), of the plan's states xs,
+    torques us (the solver's name for them) and gains K."""
     return lambda i, x: us[i] + K[i] @ (x - xs[i])
 
 

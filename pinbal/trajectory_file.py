@@ -63,7 +63,7 @@ def write_trajectory(path: Path, sim: Simulation, summary: dict, gains: np.ndarr
     """Write the closed loop ``sim``, the fields of its ``summary`` and the feedback ``gains`` (if
     any) to ``path``; not atomically: callers write a temporary file through ``atomic_write``."""
     arrays = {
-        "format": FORMAT, "trajectory": TRAJECTORY, "t": sim.t, "q": sim.q, "v": sim.v, "tau": sim.us,
+        "format": FORMAT, "trajectory": TRAJECTORY, "t": sim.t, "q": sim.q, "v": sim.v, "tau": sim.tau,
         "joint_names": np.array(summary["joints"], dtype=str), "units": json.dumps(UNITS),
         "urdf": urdf_path_of(summary["body"]).read_text(encoding="utf-8"), "body": summary["body"],
         "push": summary["push"], "foot_scale": summary["foot_scale"], "controller": summary["controller"],

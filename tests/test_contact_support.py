@@ -58,14 +58,14 @@ def test_the_simulation_projects_the_lqr_torques_onto_the_contact():
     assert sim.contact_failure is None
     commanded = -problem.x0 @ gain.T
     assert not _keeps_contact(problem.contact, problem.x0, commanded)  # the LQR asks for too much
-    for x, u in zip(sim.xs[:-1], sim.us):
+    for x, u in zip(sim.xs[:-1], sim.tau):
         assert _keeps_contact(problem.contact, x, u)
     # the first applied torque is the nearest supported one: u_cmd - u = C_active' y, y >= 0
     C, d = problem.contact.constraint(problem.x0)
-    active = C @ sim.us[0] - d > -1e-7
+    active = C @ sim.tau[0] - d > -1e-7
     assert active.any()
-    y = np.linalg.lstsq(C[active].T, commanded - sim.us[0], rcond=None)[0]
-    np.testing.assert_allclose(C[active].T @ y, commanded - sim.us[0], atol=1e-6)
+    y = np.linalg.lstsq(C[active].T, commanded - sim.tau[0], rcond=None)[0]
+    np.testing.assert_allclose(C[active].T @ y, commanded - sim.tau[0], atol=1e-6)
     assert np.all(y >= -1e-9)
 
 
@@ -145,6 +145,6 @@ def test_a_library_policy_torque_beyond_the_box_reaches_the_contact_simulation()
     assert _keeps_contact(problem.contact, x, u)
     sim = simulate(problem.dynamics, x, LibraryPolicy(body, [knot]), 1, contact=problem.contact)
     assert sim.contact_failure is None
-    np.testing.assert_array_equal(sim.us[0], u)
+    np.testing.assert_array_equal(sim.tau[0], u)
     box = BalanceProblem(body, 0.0)
-    np.testing.assert_array_equal(simulate(box.dynamics, x, LibraryPolicy(body, [knot]), 1).us[0], [70.0, 340.0])
+    np.testing.assert_array_equal(simulate(box.dynamics, x, LibraryPolicy(body, [knot]), 1).tau[0], [70.0, 340.0])

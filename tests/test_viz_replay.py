@@ -47,7 +47,7 @@ def write_result(directory: Path, body: str = "two_link", push: float = 10.0, /,
     t = np.arange(0.0, DURATION + DT / 2, DT)
     q = np.outer(np.sin(np.pi * t / DURATION), LEAN[body])
     n = q.shape[1]
-    sim = SimpleNamespace(t=t, q=q, v=np.gradient(q, t, axis=0), us=np.zeros((len(t) - 1, n)))
+    sim = SimpleNamespace(t=t, q=q, v=np.gradient(q, t, axis=0), tau=np.zeros((len(t) - 1, n)))
     joints = ["ankle", "hip"] if n == 2 else [f"joint{i}" for i in range(n)]
     summary = {"body": body, "push": push, "foot_scale": 1.0, "controller": "ddp", "cost": 1.5,
                "optimized_cost": 1.25, "joints": joints}
