@@ -2,9 +2,12 @@
 
     python examples/own_body.py [FOLDER]     (FOLDER: where to write the URDF; default a temporary one)
 
-pinbal's URDF conventions (``pinbal --help``): the root link is the 'foot', with a box collision
-whose x-extent is the foot; a fixed joint to a massless link 'push' marks the push site; every
-joint is revolute about 0 -1 0, with its angle limits and effort (torque) limit.
+pinbal's URDF conventions, in short: the root link is the 'foot', with a box collision whose
+x-extent is the foot; a link 'push' on a fixed joint marks the push site; every other joint is
+revolute about 0 -1 0, with its angle limits and effort (torque) limit; every link a joint moves
+has an <inertial>. All of them, with the axis rule and the joint roles: docs/your-own-body.md
+(in short: README.md, section Conventions), and the comments of the body that ``pinbal template``
+prints.
 """
 from __future__ import annotations
 

@@ -34,7 +34,8 @@ def _common_options(command):
                           "see pinbal bodies), or a path to a URDF obeying pinbal's conventions "
                           "(root link 'foot' with a box collision, a 'push' link, revolute joints about 0 -1 0)."),
         click.option("--push", type=float, default=15.0, show_default=True,
-                     help="Horizontal impulse at mid-torso, N s; positive pushes forward (+x)."),
+                     help="Horizontal impulse at the body's push site, N s: its URDF's 'push' link (mid-torso on "
+                          "the built-in bodies); positive pushes forward (+x)."),
         click.option("--foot-scale", type=float, default=1.0, show_default=True,
                      help="Foot size relative to the URDF's; scales the ankle torque limit (0.5 = half foot)."),
         click.option("--horizon", type=float, default=DEFAULT.horizon, show_default=True,
@@ -218,9 +219,9 @@ class _Commands(click.Group):
 def cli(context):
     """pinbal: optimal-control balance of jointed bodies (Atkeson & Stephens 2007).
 
-    A body standing on a foot is pushed at mid-torso; one quadratic criterion, optimized by
-    box-DDP over Pinocchio's dynamics with the joint bounds as constraints, chooses the ankle,
-    hip, squat or arm strategy.
+    A body standing on a foot is pushed at its push site (its URDF's 'push' link: mid-torso on the
+    built-in bodies); one quadratic criterion, optimized by box-DDP over Pinocchio's dynamics with
+    the joint bounds as constraints, chooses the ankle, hip, squat or arm strategy.
     """
     if context.invoked_subcommand is None:
         click.echo(context.get_help())
@@ -291,8 +292,9 @@ def template():
               help="Full foot only, grid 5 N s (plus 17.5 N s, the two-link transition), both directions; "
                    "the two-link body unless --body is given.")
 @click.option("--body", "bodies", multiple=True,
-              help=f"Reproduce this body only ({', '.join(BUILT_IN_BODIES)} or an example-robot-data humanoid, "
-                   "see pinbal bodies); repeat for several [default: all, two_link with --quick]. "
+              help=f"Reproduce this body only ({', '.join(BUILT_IN_BODIES)}, an example-robot-data humanoid, "
+                   "see pinbal bodies, or a path to a URDF obeying pinbal's conventions, see pinbal template); "
+                   "repeat for several [default: all, two_link with --quick]. "
                    "Claims on the others are reported as not measured.")
 @click.option("--jobs", type=int, default=None, help="Worker processes [default: all cores].")
 @click.option("--no-figures", is_flag=True, help="Skip the matplotlib figures.")
@@ -390,6 +392,9 @@ def _check_engine(jobs, engine, address):
 @_engine_options
 def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, jobs, starts, engine, address):
     """Build the trajectory library of a body: the push ladder, N seeded random starts, exchange.
+
+    BODY: one_link, two_link, four_link, an example-robot-data humanoid (see pinbal bodies) or a
+    path to a URDF obeying pinbal's conventions (see pinbal template).
 
     Writes OUT/cache/BODY_foot<f>/<direction>/library.npz and exchange_log.json, atomically, as
     pinbal reproduce does (which then reuses them); resumable: a library already there with the
