@@ -49,7 +49,7 @@ def write_libraries(body_name: str, foot: float, directions: tuple[int, ...], se
                 library = build_library(body, pushes, settings, seed, progress, engine, report)
                 save_library(folder, library, seed)
             summaries.append({
-                "body": body_name, "foot": foot, "direction": direction, "folder": str(folder), "cached": cached,
+                "body": body.source, "foot": foot, "direction": direction, "folder": str(folder), "cached": cached,
                 "trajectories": len(library.entries),
                 "sweeps": library.sweeps, "improvements": len(library.log), "solves": library.solves,
                 "seconds": time.perf_counter() - started,

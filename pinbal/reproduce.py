@@ -50,6 +50,7 @@ from pinbal.problem import BalanceProblem
 from pinbal.results import (
     SUMMARY_FIELDS,
     atomic_write,
+    body_label,
     direction_label,
     push_name,
     remove_partial_files,
@@ -166,7 +167,9 @@ def run_task(body_name: str, foot: float, direction: int, out: Path, settings: B
             computed.append(path.name)
     log_path = folder / "exchange_log.json"
     log = json.loads(log_path.read_text()) if log_path.exists() else {"sweeps": 0, "improvements": []}
-    return {"body": body_name, "foot": foot, "direction": direction, "rows": rows, "log": log,
+    # the body's identity, as its rows hold it (``Body.source``: a URDF by its absolute path), whatever
+    # name or path ``body_name`` gave: the claims and figures select the rows by it
+    return {"body": body.source, "foot": foot, "direction": direction, "rows": rows, "log": log,
             "computed": computed, "cached": cached, "seconds": time.perf_counter() - started}
 
 
@@ -232,7 +235,7 @@ def write_tables(out: Path, results: list[dict]) -> list[Path]:
         groups.setdefault((result["body"], result["foot"]), []).extend(result["rows"])
     for (body, foot), rows in groups.items():
         rows = sorted(rows, key=lambda r: (r["controller"], r["push"]))
-        table = Path(out) / f"{body}_foot{foot:g}.json"  # not with_suffix: foot 0.5 would give _foot0.json
+        table = Path(out) / f"{body_label(body)}_foot{foot:g}.json"  # not with_suffix: foot 0.5 would give _foot0.json
         write_json(table, {"body": body, "foot_scale": foot, "rows": rows})
         text = rows_to_csv(rows)
         atomic_write(table.with_suffix(".csv"), lambda tmp, text=text: tmp.write_text(text))
@@ -266,7 +269,7 @@ def _run_on_engine(tasks: list[tuple], out: Path, settings: BalanceSettings, eng
     come; on an interrupt the engine's tasks are stopped at once."""
 
     def done(result: dict) -> None:
-        bar.set_postfix_str(f"{result['body']} foot {result['foot']:g} "
+        bar.set_postfix_str(f"{Path(result['body']).stem} foot {result['foot']:g} "
                             f"{direction_label(result['direction'])}: done in {result['seconds']:.0f} s")
 
     with running(engine, out / "cache"), engine.events(lambda step: advance(bar, step)) as report:

@@ -6,7 +6,8 @@
 - Files: ``atomic_write`` (never a partial file) and ``write_json``; the cache layout of
   ``pinbal reproduce``, OUT/cache/<body>_foot<f>/<forward|backward>/<push>_<controller>.*
   (``task_dir``, ``push_name``).
-- ``direction_label``: a direction as the tables and progress lines write it.
+- ``direction_label``: a direction as the tables and progress lines write it; ``body_label``: a
+  body as file names write it.
 
 Light on purpose: nothing here imports Pinocchio (``pinbal.viz.server`` uses ``atomic_write``).
 """
@@ -164,11 +165,18 @@ def write_json(path: Path, data: dict) -> None:
     atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2) + "\n"))
 
 
+def body_label(body: str) -> str:
+    """A body as file names write it: a built-in or example-robot-data name as it is, a URDF by its
+    file's name (``mybody.urdf``). ``body`` is the body's identity (``Body.source``, what the rows'
+    ``body`` holds) or the name or path it was loaded by: both give the same label."""
+    return Path(body).name
+
+
 def task_dir(out: Path, body: str, foot: float, direction: int, support: str = "box", friction: float = 0.8) -> Path:
     """The cache folder of one ``pinbal reproduce`` task (body, foot scale, direction); the contact
     support's results (``pinbal.contact``) apart from the box's, by friction."""
     tag = "" if support == "box" else f"_contact_mu{friction:g}"
-    return Path(out) / "cache" / f"{body}_foot{foot:g}{tag}" / ("forward" if direction > 0 else "backward")
+    return Path(out) / "cache" / f"{body_label(body)}_foot{foot:g}{tag}" / ("forward" if direction > 0 else "backward")
 
 
 def push_name(push: float) -> str:

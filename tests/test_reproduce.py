@@ -3,17 +3,22 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
+import subprocess
+import sys
 from dataclasses import replace
 
 import pytest
 
-from pinbal.body import load_body
-from pinbal.claims import evaluate, write_claims
+from pinbal.body import load_body, urdf_path_of
+from pinbal.claims import evaluate, results_from_tables, write_claims
+from pinbal.claims.sweep import handles
 from pinbal.library import Entry, Library, exchange
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
-from pinbal.reproduce import CONTROLLERS, run_task
-from pinbal.results import task_dir
+from pinbal.reproduce import CONTROLLERS, run_task, write_tables
+from pinbal.results import task_dir, write_json
+from pinbal.rows import select_rows
 from pinbal.settings import DEFAULT, QUICK, BalanceSettings
 from pinbal.simulate import falls
 from pinbal.solvers.boxddp import solve
@@ -84,6 +89,54 @@ def test_resume_after_interruption(tmp_path):
     assert json.loads(corrupt.read_text())["controller"] == "lqr"
     third = run_task("one_link", 1.0, 1, tmp_path, settings)
     assert not third["computed"]
+
+
+def test_a_urdf_body_named_by_a_relative_path_has_its_rows_found_by_the_claims(tmp_path, monkeypatch):
+    """The task's body is its rows' body (the URDF's absolute path), so C21 and the tables select
+    its rows; the files are named by the URDF's file name."""
+    shutil.copy(urdf_path_of("one_link"), tmp_path / "mybody.urdf")
+    monkeypatch.chdir(tmp_path)
+    settings = BalanceSettings(grid_step=5.0, largest_push=10.0, random_starts=0)
+    result = run_task("mybody.urdf", 1.0, 1, tmp_path / "out", settings)
+    assert result["body"] == str((tmp_path / "mybody.urdf").resolve())
+    assert {r["body"] for r in result["rows"]} == {result["body"]}
+    assert (tmp_path / "out" / "cache" / "mybody.urdf_foot1" / "forward" / "+05.000_ddp.json").exists()
+    largest = {}
+    for controller in ("ddp", "lqr"):
+        rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: r["push"])
+        assert len(rows) == 2
+        largest[controller] = handles(rows)
+        assert select_rows([result], result["body"], 1.0, controller, 1) == rows
+    assert largest["ddp"] > 0
+    c21 = next(c for c in evaluate([result]) if c["id"] == "C21")
+    assert f"ddp handles {largest['ddp']:g}, LQR {largest['lqr']:g}" in c21["measured"]
+    write_tables(tmp_path / "out", [result])
+    write_json(tmp_path / "out" / "exchange.json", {"improvements": []})
+    assert (tmp_path / "out" / "mybody.urdf_foot1.json").exists()
+    rebuilt = results_from_tables(tmp_path / "out")
+    assert [(r["body"], r["direction"]) for r in rebuilt] == [(result["body"], -1), (result["body"], 1)]
+    assert next(c for c in evaluate(rebuilt[1:]) if c["id"] == "C21")["measured"] == c21["measured"]
+
+
+@pytest.mark.slow
+def test_quick_reproduction_of_a_urdf_body_measures_its_claims(tmp_path):
+    """``pinbal reproduce --quick --body mybody.urdf`` (the two-link body's URDF): C21 reads the
+    largest pushes each controller handles off the body's own table; the figures are written."""
+    shutil.copy(urdf_path_of("two_link"), tmp_path / "mybody.urdf")
+    run = subprocess.run([sys.executable, "-m", "pinbal.cli", "reproduce", "--quick", "--body", "mybody.urdf",
+                          "--out", "out", "--jobs", "2"], cwd=tmp_path, capture_output=True, text=True, timeout=1200)
+    assert run.returncode == 0, run.stderr[-2000:]
+    out = tmp_path / "out"
+    rows = json.loads((out / "mybody.urdf_foot1.json").read_text())["rows"]
+    c21 = next(c for c in json.loads((out / "claims.json").read_text())["claims"] if c["id"] == "C21")
+    for direction in (-1, 1):
+        largest = {controller: handles(sorted((r for r in rows if r["controller"] == controller
+                                               and r["push"] * direction > 0), key=lambda r: abs(r["push"]))) or 0
+                   for controller in ("ddp", "lqr")}
+        assert largest["ddp"] >= 5.0
+        assert (f"foot 1 {'fwd' if direction > 0 else 'bwd'}: ddp handles {largest['ddp']:g}, "
+                f"LQR {largest['lqr']:g}") in c21["measured"]
+    assert (out / "figures" / "mybody.urdf_displacement.png").exists()
 
 
 def test_exchange_log_records_a_fall_turned_into_a_balance():

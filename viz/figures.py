@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from pinbal.body import load_body  # noqa: E402
-from pinbal.results import atomic_write, task_dir  # noqa: E402
+from pinbal.results import atomic_write, body_label, task_dir  # noqa: E402
 from pinbal.results import push_name as _push_name  # noqa: E402
 from pinbal.rows import select_rows  # noqa: E402
 from pinbal.viz.strobe import write_strobe_html  # noqa: E402
@@ -76,7 +76,7 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
     fig.suptitle(f"{body}, foot x{foot:g}, balanced forward pushes "
                  "(optimized; solid: below the first non-ankle strategy, dashed: from it)")
     fig.tight_layout()
-    return _save(fig, Path(out) / "figures" / f"{body}_foot{foot:g}_trajectories.png")
+    return _save(fig, Path(out) / "figures" / f"{body_label(body)}_foot{foot:g}_trajectories.png")
 
 
 def displacement_figure(out: Path, results, body: str) -> Path | None:
@@ -108,7 +108,7 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
     axes[0, 0].legend(fontsize=7)
     fig.suptitle(f"{body}: signed maximum joint displacement vs push (red x: falls)")
     fig.tight_layout()
-    return _save(fig, Path(out) / "figures" / f"{body}_displacement.png")
+    return _save(fig, Path(out) / "figures" / f"{body_label(body)}_displacement.png")
 
 
 def shoulder_figure(out: Path, results, body: str) -> Path | None:
@@ -137,7 +137,7 @@ def shoulder_figure(out: Path, results, body: str) -> Path | None:
     axes[0, 0].set_ylabel("shoulder angle (rad), + arm forward")
     fig.suptitle(f"{body}: shoulder, balanced pushes (solid forward, dashed backward, red: largest backward)")
     fig.tight_layout()
-    path = Path(out) / "figures" / f"{body}_shoulder.png"
+    path = Path(out) / "figures" / f"{body_label(body)}_shoulder.png"
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
@@ -195,9 +195,9 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
         ax.legend(fontsize=7, loc="lower left")
     fig.suptitle(f"{body_name}, foot x{foot:g}: largest balanced pushes (later frames darker)")
     fig.tight_layout()
-    path = _save(fig, Path(out) / "figures" / f"{body_name}_foot{foot:g}_strobe.png")
+    path = _save(fig, Path(out) / "figures" / f"{body_label(body_name)}_foot{foot:g}_strobe.png")
     for row in panels:  # the same strobes as pages to turn around in a browser, next to the PNG
-        page = path.with_name(f"{body_name}_foot{foot:g}_{_push_name(row['push'])}_strobe.html")
+        page = path.with_name(f"{body_label(body_name)}_foot{foot:g}_{_push_name(row['push'])}_strobe.html")
         write_strobe_html(_plan_path(out, body_name, foot, row), page, STROBE_SECONDS)
     return path
 
