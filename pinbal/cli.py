@@ -24,7 +24,7 @@ from pinbal.settings import BUILT_IN_BODIES, DEFAULT, SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
 
 MAX_HORIZON = 120.0  # s
-SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm"}  # F: falls
+SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm", "fall": "F"}  # F: falls
 
 
 def _common_options(command):
@@ -156,7 +156,6 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
 def _human_summary(s: dict) -> str:
     angles = ", ".join(f"{j} [{lo:+.3f}, {hi:+.3f}]" for j, lo, hi in zip(s["joints"], s["q_min"], s["q_max"]))
     torques = ", ".join(f"{j} {t:.1f}" for j, t in zip(s["joints"], s["tau_peak"]))
-    verdict = "FALLS" if s["falls"] else "balances"
     stops = (f"joint stops caught it: {', '.join(s['stops_reached'])} (impulse {s['stop_impulse']:.3f} N m s)"
              if s["stops_reached"] else "no joint stop reached")
     plan = f", plan bound violation {s['plan_violation']:.1e} rad" if "plan_violation" in s else ""
@@ -168,13 +167,18 @@ def _human_summary(s: dict) -> str:
         extremes = (f"peak CoP {s['cop_peak']:+.4f} m, min Fz {s['fz_min']:.1f} N, max |Fx|/Fz {s['friction_peak']:.3f}"
                     if s.get("cop_peak") is not None else "no supported step")
         contact = f"\n  contact (friction {s['friction']:g}): {failure}{extremes}"
+    case = f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}"
+    if s["falls"]:  # the cost of a body that went over (held where it fell): no result to compare
+        verdict = f"FALLS: {case} (cost {s['cost']:.4f} not comparable: the body fell)"
+    else:
+        verdict = f"{case}: balances, {s['strategy']} strategy, cost {s['cost']:.4f}{_cost_note(s)}"
+    iterations = "" if s["controller"] == "lqr" else f"{s['iterations']} DDP iterations, "  # the LQR optimizes nothing
     return (
-        f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}: {verdict}, "
-        f"{s['strategy']} strategy, cost {s['cost']:.4f}{_cost_note(s)}\n"
+        f"{verdict}\n"
         f"  angles (rad): {angles}\n  peak torques (N m): {torques}"
         f"{'  (ankle saturated)' if s['ankle_saturated'] else ''}\n"
         f"  closed loop: {stops}{plan}{contact}\n"
-        f"  {s['iterations']} DDP iterations, {s['seconds']:.1f} s"
+        f"  {iterations}{s['seconds']:.1f} s"
     )
 
 
@@ -342,7 +346,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
             labels = " ".join(f"{abs(r['push']):g}:{'F' if r['falls'] else SHORT_LABELS[r['strategy']]}" for r in rows)
             caught = " ".join(f"{abs(r['push']):g}" for r in rows if r["stops_reached"])
             click.echo(f"{result['body']} foot {result['foot']:g} {direction_label(result['direction'])} "
-                       f"{controller}: saturates {sat}, falls {fall}; {labels}"
+                       f"{controller}: saturates: {_push_or_none(sat)}, falls: {_push_or_none(fall)}; {labels}"
                        + (f"; caught by a joint stop at {caught}" if caught else ""))
     click.echo(f"claims: {headline(report['claims'])} Exchange improvements: "
                f"{sum(len(r['log']['improvements']) for r in report['results'])}; "
@@ -434,8 +438,9 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
     for s in write_libraries(body_name, foot_scale, directions, settings, seed, out_dir, run):
         solves = ", ".join(f"{key} {value}" for key, value in s["solves"].items())
         click.echo(f"{s['body']} foot {s['foot']:g} {direction_label(s['direction'])}: "
-                   f"{'cached' if s['cached'] else 'built'}, {s['trajectories']} trajectories, {s['sweeps']} rounds, "
-                   f"{s['improvements']} improvements; solves: {solves}; {s['seconds']:.1f} s, peak memory of this "
+                   f"{'cached' if s['cached'] else 'built'}, {_count(s['trajectories'], 'trajectory', 'trajectories')}, "
+                   f"{_count(s['sweeps'], 'round', 'rounds')}, {_count(s['improvements'], 'improvement', 'improvements')}; "
+                   f"solves: {solves}; {s['seconds']:.1f} s, peak memory of this "
                    f"process {s['peak_memory_mb']:.0f} MB; in {s['folder']}")
 
 

@@ -100,7 +100,7 @@ def summarise(problem: BalanceProblem, controller: str, sim: Simulation, free: S
     return Summary(
         body=body.source, push=float(problem.push), foot_scale=body.foot_scale, controller=controller,
         cost=problem.cost(sim.xs, sim.tau), falls=bool(sim.falls), ankle_saturated=sim.ankle_saturated,
-        strategy=strategy_of(body.joint_roles, sim.q, problem.push),
+        strategy=strategy_of(body.joint_roles, sim.q, problem.push, bool(sim.falls)),
         stop_impulse=sim.stop_impulse, stops_reached=sim.stops_reached, joints=list(body.joint_names),
         q_min=sim.q.min(axis=0).tolist(), q_max=sim.q.max(axis=0).tolist(),
         tau_peak=np.abs(sim.tau).max(axis=0).tolist(), tau0=sim.tau[0].tolist(), first_motion=first_motion(sim.q),

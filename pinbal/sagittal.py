@@ -204,7 +204,7 @@ def _stand(reduction: Reduction) -> None:
         lower, upper = reduction.lower[joint] - angle, reduction.upper[joint] - angle
         if lower > 0 or upper < 0:
             reduction.filled.append(f"{joint} bounds [{lower:.4f}, {upper:.4f}] (neutral's, from the balanced stance) "
-                                    "widened to hold the stance, 0")
+                                    "widened to include 0")
         reduction.lower[joint], reduction.upper[joint] = min(lower, 0.0), max(upper, 0.0)
 
 

@@ -1,5 +1,7 @@
 """Strategy labels from a joint-angle trajectory, by one rule (first match wins):
 
+- ``fall``: the closed loop falls (``pinbal.simulate.falls``): no balance strategy, whatever its
+  joints did while the body went over;
 - ``squat``: the body has a knee and, at one instant, the knee is flexed by more than
   SQUAT_ANGLE while the hip is flexed by more than SQUAT_ANGLE (knee > +a, hip < -a);
 - ``arm``: the body has a shoulder and the shoulder moves more than ARM_ANGLE from hanging;
@@ -19,11 +21,14 @@ import numpy as np
 SQUAT_ANGLE = 0.3  # rad
 ARM_ANGLE = 1.0  # rad
 COUNTER_ROTATION = 0.01  # rad
+FALL = "fall"  # the label of a closed loop that falls
 
 
-def strategy_of(joint_roles: tuple[str, ...], q: np.ndarray, push: float) -> str:
+def strategy_of(joint_roles: tuple[str, ...], q: np.ndarray, push: float, falls: bool = False) -> str:
     """Label of the trajectory q (T, n) that followed a push (sign = direction); ``joint_roles[i]``
-    is the role of q[:, i] ("" for none)."""
+    is the role of q[:, i] ("" for none); ``falls``: the trajectory falls (then ``fall``)."""
+    if falls:
+        return FALL
     index = {role: i for i, role in enumerate(joint_roles) if role}
     if "knee" in index and "hip" in index:
         knee, hip = q[:, index["knee"]], q[:, index["hip"]]

@@ -46,10 +46,10 @@ PAPER_WORLD = {
 def make_row(body, foot, controller, push, saturates, falls, labels):
     """A sweep row whose joint extremes grow linearly with the push (0.01 rad per N s)."""
     size, n = abs(push), len(JOINTS[body])
-    saturated = saturates is not None and size >= saturates
+    saturated, fell = saturates is not None and size >= saturates, falls is not None and size >= falls
     return {"body": body, "foot_scale": foot, "controller": controller, "push": push,
-            "falls": falls is not None and size >= falls, "ankle_saturated": saturated,
-            "strategy": next((label for start, label in reversed(labels) if size >= start), "ankle"),
+            "falls": fell, "ankle_saturated": saturated,
+            "strategy": "fall" if fell else next((label for start, label in reversed(labels) if size >= start), "ankle"),
             "joints": JOINTS[body], "q_min": [-0.01 * size] * n, "q_max": [0.01 * size] * n,
             "tau0": [1.0] + [1.0 if size < 20 else -1.0] * (n - 1),
             "tau_peak": [70.0 * foot if saturated else 30.0 * foot] + [size] * (n - 1),
@@ -161,6 +161,28 @@ def test_bodies_and_feet_left_out_are_not_measured():
     for cid in ("C17", "C18", "C19"):
         assert claims[cid]["measured"] == "not measured" and not claims[cid]["agrees"]
     assert all(claims[f"C{i}"]["agrees"] for i in range(1, 17))
+
+
+def test_the_claims_table_marks_a_claim_left_out_not_measured_never_no(tmp_path):
+    results = [r for r in paper_world() if not (r["body"] == "four_link" and r["foot"] == 0.5)]
+    BREAKS["C5"](results)  # one measured claim that disagrees
+    write_claims(tmp_path, results)
+    cells = {line.split(" | ")[0].lstrip("| "): line.split(" | ")[3]
+             for line in (tmp_path / "claims.md").read_text().splitlines() if re.match(r"\| C\d+ \|", line)}
+    assert [cid for cid, agrees in cells.items() if agrees == "not measured"] == ["C17", "C18", "C19"]
+    assert cells["C5"] == "no" and cells["C4"] == "yes"
+
+
+def test_strategy_claims_do_not_read_the_labels_of_falls():
+    """The claims judge the strategies of balanced rows: whatever a fallen row is labelled (a
+    closed loop that falls is ``fall``), every verdict stays."""
+    results = paper_world()
+    relabelled = copy.deepcopy(results)
+    for result in relabelled:
+        for row in result["rows"]:
+            if row["falls"]:
+                row["strategy"] = "squat"
+    assert [c["agrees"] for c in evaluate(relabelled)] == [c["agrees"] for c in evaluate(results)]
 
 
 def test_a_disagreeing_four_link_claim_without_a_note_names_the_stops():

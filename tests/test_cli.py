@@ -166,3 +166,87 @@ def test_solve_on_two_processes_reports_the_serial_summary():
         summary.pop("seconds")
         summaries.append(summary)
     assert summaries[0] == summaries[1]
+
+
+def summary_dict(**change):
+    """A summary as ``pinbal solve`` prints it (``pinbal.results.Summary.as_dict``), two joints."""
+    summary = {"body": "two_link", "controller": "ddp", "push": 25.0, "foot_scale": 1.0, "cost": 8.2588,
+               "falls": False, "ankle_saturated": True, "strategy": "hip", "stop_impulse": 0.0,
+               "stops_reached": [], "joints": ["ankle", "hip"], "q_min": [-0.4, -1.2], "q_max": [0.01, 0.0],
+               "tau_peak": [70.0, 300.0], "iterations": 12, "seconds": 1.5, "optimized_cost": 8.25}
+    return {**summary, **change}
+
+
+def test_a_fall_leads_its_summary_and_its_cost_is_not_comparable():
+    from pinbal.cli import _human_summary
+
+    fell = _human_summary(summary_dict(falls=True, strategy="fall")).splitlines()[0]
+    assert fell.startswith("FALLS: two_link (ddp), push +25 N s")
+    assert "cost 8.2588 not comparable: the body fell" in fell
+    assert "strategy" not in fell and "balances" not in fell
+    balanced = _human_summary(summary_dict()).splitlines()[0]
+    assert not balanced.startswith("FALLS") and "balances, hip strategy, cost 8.2588" in balanced
+
+
+def test_an_lqr_summary_names_no_ddp_iterations():
+    from pinbal.cli import _human_summary
+
+    assert _human_summary(summary_dict()).splitlines()[-1] == "  12 DDP iterations, 1.5 s"
+    lqr = _human_summary(summary_dict(controller="lqr", iterations=0))
+    assert "DDP iterations" not in lqr and lqr.splitlines()[-1] == "  1.5 s"
+
+
+def test_pinbal_lqr_of_a_push_that_falls_says_falls_and_labels_it_fall(tmp_path):
+    """Two-link +25 N s: the LQR falls (it falls from 20, README); its summary leads with FALLS,
+    and the JSON's strategy is ``fall``."""
+    from click.testing import CliRunner
+
+    import pinbal.cli
+
+    result = CliRunner().invoke(pinbal.cli.cli, ["lqr", "--body", "two_link", "--push", "25", "--quiet",
+                                                 "--json", str(tmp_path / "s.json")])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["falls"] is True and summary["strategy"] == "fall"
+    assert result.stdout.startswith("FALLS: two_link (lqr)") and "not comparable" in result.stdout.splitlines()[0]
+    assert "DDP iterations" not in result.stdout
+
+
+def sweep_row(controller, push, falls=False, saturated=False, strategy="ankle"):
+    return {"controller": controller, "push": push, "falls": falls, "ankle_saturated": saturated,
+            "strategy": "fall" if falls else strategy, "stops_reached": []}
+
+
+def test_reproduce_lines_say_none_for_a_threshold_off_the_grid(monkeypatch, tmp_path):
+    from click.testing import CliRunner
+
+    import pinbal.cli
+    import pinbal.reproduce
+
+    rows = [sweep_row("ddp", p, saturated=p >= 10) for p in (5.0, 10.0, 15.0)]
+    rows += [sweep_row("lqr", p, falls=p >= 15, saturated=p >= 10) for p in (5.0, 10.0, 15.0)]
+    result = {"body": "two_link", "foot": 1.0, "direction": 1, "rows": rows, "log": {"improvements": []}}
+    monkeypatch.setattr(pinbal.reproduce, "reproduce",
+                        lambda *args, **kwargs: {"results": [result], "claims": [], "timing": {"seconds": 1.0}})
+    run = CliRunner().invoke(pinbal.cli.cli, ["reproduce", "--out", str(tmp_path), "--no-figures"])
+    assert run.exit_code == 0, run.output
+    assert "two_link foot 1 fwd ddp: saturates: 10, falls: none; 5:a 10:a 15:a" in run.stdout
+    assert "two_link foot 1 fwd lqr: saturates: 10, falls: 15; 5:a 10:a 15:F" in run.stdout
+    assert "None" not in run.stdout
+
+
+@pytest.mark.parametrize("count, words", [(1, "1 trajectory, 1 round, 1 improvement"),
+                                          (2, "2 trajectories, 2 rounds, 2 improvements")])
+def test_pinbal_library_counts_in_the_singular_and_the_plural(monkeypatch, tmp_path, count, words):
+    from click.testing import CliRunner
+
+    import pinbal.cli
+    import pinbal.libraries
+
+    summary = {"body": "one_link", "foot": 1.0, "direction": 1, "folder": str(tmp_path), "cached": True,
+               "trajectories": count, "sweeps": count, "improvements": count, "solves": {"ladder": 3},
+               "seconds": 0.1, "peak_memory_mb": 100.0}
+    monkeypatch.setattr(pinbal.libraries, "write_libraries", lambda *args, **kwargs: [summary])
+    run = CliRunner().invoke(pinbal.cli.cli, ["library", "one_link", "--out", str(tmp_path), "--jobs", "1"])
+    assert run.exit_code == 0, run.output
+    assert f"one_link foot 1 fwd: cached, {words}; solves: ladder 3;" in run.stdout

@@ -10,6 +10,7 @@ from pinbal.problem import BalanceProblem
 from pinbal.results import SUMMARY_FIELDS, direction_label, summarise, write_json
 from pinbal.settings import BalanceSettings
 from pinbal.simulate import linear_controller, simulate
+from pinbal.strategy import strategy_of
 
 
 def test_a_closed_loop_that_diverges_to_nan_falls():
@@ -36,3 +37,17 @@ def test_write_json_leaves_no_temporary_file(tmp_path):
 
 def test_direction_labels():
     assert (direction_label(1), direction_label(-17.5)) == ("fwd", "bwd")
+
+
+def test_a_closed_loop_that_falls_is_labelled_fall_whatever_its_joints_did():
+    """Four-link +25 N s: the LQR falls (its knee and hip bent as it went over); a balanced push
+    keeps the label of its motion."""
+    body = load_body("four_link")
+    for push, fell in ((25.0, True), (5.0, False)):
+        problem = BalanceProblem(body, push)
+        sim = simulate(problem.dynamics, problem.x0, linear_controller(problem.lqr.gain), problem.horizon)
+        summary = summarise(problem, "lqr", sim)
+        assert summary.falls is fell
+        motion = strategy_of(body.joint_roles, sim.q, push)
+        assert summary.strategy == ("fall" if fell else motion)
+        assert motion != "fall"

@@ -122,6 +122,14 @@ def test_upright_is_balanced_and_limits_come_from_both_sides(reduced):
     assert 0.15 < body.foot_length < 0.35
 
 
+def test_a_widened_bound_says_it_now_includes_0(reduced):
+    """talos' knee is locked straight at neutral (bounds [0, 2.618]); shifted by the stance, 0 is
+    outside them, and the line that says so names what widening them does."""
+    reduction, _ = reduced("talos")
+    knee = [line for line in reduction.filled if line.startswith("knee bounds")]
+    assert len(knee) == 1 and knee[0].endswith("widened to include 0"), knee
+
+
 def test_written_urdf_round_trips_through_yourdfpy(reduced, tmp_path):
     reduction, body = reduced("human")
     robot = yourdfpy.URDF.load(str(body.urdf_path), load_meshes=False, build_scene_graph=False)

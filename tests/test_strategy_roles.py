@@ -66,6 +66,15 @@ def test_the_rule_reads_roles_in_any_joint_order():
     assert strategy_of(("ankle", "hip"), np.hstack((ankle, hip)), -5.0) == "ankle"  # with a backward push
 
 
+def test_a_trajectory_that_falls_is_labelled_fall_before_any_strategy():
+    t = np.linspace(0.0, 1.0, 101)[:, None]
+    ankle, knee, hip = -0.05 * t, 0.5 * t, -0.5 * t  # a squat's knee and hip
+    q, roles = np.hstack((ankle, knee, hip)), ("ankle", "knee", "hip")
+    assert strategy_of(roles, q, 5.0) == "squat"
+    assert strategy_of(roles, q, 5.0, falls=True) == "fall"
+    assert strategy_of(roles, q, 5.0, falls=False) == "squat"
+
+
 def test_an_arm_raised_past_one_radian_is_the_arm_strategy_only_on_the_shoulder():
     q = np.zeros((5, 3))
     q[2, 2] = 1.2

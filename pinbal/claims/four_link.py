@@ -129,8 +129,7 @@ def half_foot_squat(sweep: Sweep):
     rows = sweep.balanced("ddp+")
     last = rows[-1] if rows else None
     ok = last is not None and abs(last["push"]) == 15.0 and last["strategy"] == "squat"
-    fallen = [r for r in sweep.rows("ddp+") if r["falls"]]
-    squats = ", ".join(f"{r['push']:+g}" for r in fallen if r["strategy"] == "squat") or "none"
+    fallen = [r for r in sweep.rows("ddp+") if r["falls"]]  # labelled fall (pinbal.strategy): no strategy to name
     if ok:
         note = ""
     elif last is not None and abs(last["push"]) > 15.0:
@@ -138,8 +137,8 @@ def half_foot_squat(sweep: Sweep):
                 f"push on the half foot is {abs(last['push']):g} N s, the paper's is 15 (labels of the balanced "
                 f"pushes: {labels_text(rows)})")
     else:
-        note = (f"the best trajectories found from {fmt(abs(fallen[0]['push']) if fallen else None)} N s on fall "
-                f"(squat-labelled: {squats}). Searched: the ladder with step halving, multiple-shooting seeds, "
+        note = (f"the best trajectories found from {fmt(abs(fallen[0]['push']) if fallen else None)} N s on fall. "
+                "Searched: the ladder with step halving, multiple-shooting seeds, "
                 "saturated pulses on every joint, random starts, exchange from neighbours" + NOT_TUNED)
     measured = f"largest balanced {abs(last['push']):g} labelled {last['strategy']}" if last else "none balanced"
     return measured, ok, note

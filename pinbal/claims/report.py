@@ -25,10 +25,18 @@ def section(title: str, text: str, columns: list[str], rows: list[str]) -> list[
     return ["", f"## {title}", "", text, ""] + table(columns, rows)
 
 
+def agreement(claim: dict) -> str:
+    """The claims table's ``agrees`` cell: yes, no, or "not measured" (this run has none of its
+    rows; claims.json's ``agrees`` is false then, which the table does not write as "no")."""
+    if claim["measured"] == "not measured":
+        return "not measured"
+    return "yes" if claim["agrees"] else "no"
+
+
 def claims_table(claims: list[dict]) -> list[str]:
     rows = []
     for c in claims:
-        cells = [c["id"], c["paper"], c["measured"], "yes" if c["agrees"] else "no", c["note"]]
+        cells = [c["id"], c["paper"], c["measured"], agreement(c), c["note"]]
         rows.append("| " + " | ".join(str(x).replace("|", "/") for x in cells) + " |")
     return ["# Claims report", "", headline(claims), ""] + table(["id", "paper", "measured", "agrees", "note"], rows)
 
