@@ -193,13 +193,16 @@ class Contact:
     def extremes(self, sim) -> dict:
         """Over the closed loop ``sim`` (a ``pinbal.simulate.Simulation``): the centre of pressure
         farthest from the ankle (m, signed), the smallest Fz (N) and the largest |Fx| / Fz; and the
-        contact failure, if any."""
+        contact failure, if any. The centre of pressure and |Fx| / Fz are over the steps the ground
+        pushes up (Fz > 0; None if it never does), Fz over every applied step."""
         applied = sim.wrenches[np.all(np.isfinite(sim.wrenches), axis=1)]
-        if len(applied) == 0:
-            return {"cop_peak": None, "fz_min": None, "friction_peak": None, "contact_failure": sim.contact_failure}
-        cop = np.array([self.centre_of_pressure(w) for w in applied])
-        return {"cop_peak": float(cop[np.nanargmax(np.abs(cop))]), "fz_min": float(applied[:, 1].min()),
-                "friction_peak": float(np.max(np.abs(applied[:, 0]) / applied[:, 1])),
+        pressed = applied[applied[:, 1] > 0.0]
+        if len(pressed) == 0:
+            return {"cop_peak": None, "fz_min": float(applied[:, 1].min()) if len(applied) else None,
+                    "friction_peak": None, "contact_failure": sim.contact_failure}
+        cop = np.array([self.centre_of_pressure(w) for w in pressed])
+        return {"cop_peak": float(cop[np.argmax(np.abs(cop))]), "fz_min": float(applied[:, 1].min()),
+                "friction_peak": float(np.max(np.abs(pressed[:, 0]) / pressed[:, 1])),
                 "contact_failure": sim.contact_failure}
 
     def centre_of_pressure(self, wrench: np.ndarray) -> float:

@@ -148,3 +148,18 @@ def test_a_library_policy_torque_beyond_the_box_reaches_the_contact_simulation()
     np.testing.assert_array_equal(sim.tau[0], u)
     box = BalanceProblem(body, 0.0)
     np.testing.assert_array_equal(simulate(box.dynamics, x, LibraryPolicy(body, [knot]), 1).tau[0], [70.0, 340.0])
+
+
+def test_the_contact_extremes_skip_steps_where_the_ground_does_not_push_up():
+    from types import SimpleNamespace
+
+    contact = BalanceProblem(load_body("two_link"), 10.0, CONTACT).contact
+    pressed = [[30.0, 600.0, -10.0], [-60.0, 300.0, 5.0]]
+    lifted = SimpleNamespace(wrenches=np.array(pressed + [[5.0, 0.0, 1.0], [np.nan] * 3]), contact_failure="lifts")
+    extremes = contact.extremes(lifted)
+    assert extremes["friction_peak"] == pytest.approx(0.2)  # |Fx| / Fz of the pressed steps only, not 5 / 0
+    assert extremes["fz_min"] == 0.0 and extremes["contact_failure"] == "lifts"
+    cops = [contact.centre_of_pressure(np.array(w)) for w in pressed]
+    assert extremes["cop_peak"] == max(cops, key=abs)
+    never = contact.extremes(SimpleNamespace(wrenches=np.array([[5.0, -1.0, 1.0]]), contact_failure="lifts"))
+    assert never == {"cop_peak": None, "fz_min": -1.0, "friction_peak": None, "contact_failure": "lifts"}
