@@ -242,10 +242,8 @@ def solve(**options):
 
     Climbs a ladder of pushes (2.5 N s apart) up to --push, screening several initial guesses
     at each rung, with the joint bounds as constraints; then simulates the plan's feedback law
-    on the body with its joint stops. Progress goes to stderr (a live line on a terminal). On 2
-    cores the ladder takes a second or less for most pushes (78 of the 120 grid pushes of the
-    built-in bodies), up to 20 s for the largest on the four-link body with the half foot; the
-    command adds about 1.2 s of start-up (imports, the compiled kernels' cache).
+    on the body with its joint stops. Progress goes to stderr (a live line on a terminal). Large
+    pushes near the body's limit take the longest (docs/performance.md, One push).
 
     \b
     Examples:
@@ -264,7 +262,7 @@ def lqr(**options):
 
     No optimization: the gain G of the Riccati equation of the model linearised at upright,
     u = clip(-G x), simulated on the nonlinear body with its joint stops (the summary says
-    when a stop caught it). Runs in about a second.
+    when a stop caught it).
 
     \b
     Examples:
@@ -310,10 +308,8 @@ def template():
 def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, starts, engine, address):
     """Reproduce the paper: trajectory libraries with exchange, sweeps, claims report, figures.
 
-    Measured on 2 cores (box support): the full run about 4 CPU-minutes (2 min 16 s of wall on an
-    idle machine), --quick under half a minute, --body one_link well under one; --support
-    contact takes far longer (a one-link task some 3 minutes of CPU: its closed-loop simulations
-    project every step in Python).
+    --quick is the short one; --support contact takes far longer than the box (its closed-loop
+    simulations project every step on the contact). docs/reproduction.md has the times.
 
     Resumable: every result is cached in OUT/cache as it is computed; a rerun reuses it. Ctrl-C or
     SIGTERM stops the workers at once (exit status 130 or 143) and leaves complete entries only.
@@ -409,9 +405,7 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
     Example:
       pinbal library two_link --quick --starts 50 --direction forward --engine ray
 
-    took 6.5 (ray) to 7.7 (local) minutes with 2 workers on 2 cores shared with other work (load
-    average 15 to 18);
-    the time grows about linearly with --starts (README.md, Dense libraries).
+    The time grows about linearly with --starts (docs/libraries.md).
     """
     _check_engine(jobs, engine, address)
     import os

@@ -35,7 +35,7 @@ is a pure function of its arguments, the library is the same on every engine and
 A build reports its progress as ``Step`` events to ``report`` (an engine's ``events`` channel):
 one per grid push as the ladder accepts its plan, in the ladder's own task, and one as the random
 starts and each exchange round begin.
-``Library.solves`` counts the solves of each step (the cost model of bench/README.md).
+``Library.solves`` counts the solves of each step (the solve counts of docs/libraries.md).
 
 Policy: u(x) = u_i + K_i (x - x_i) of the library knot i nearest to x over all knots of
 all trajectories, in the scaled metric |W (x - x_i)| with W = diag(1/q_scale, ..., 1/v_scale, ...):
