@@ -61,8 +61,9 @@ own calls: ``answer``).
 
 Numerical guards: a non-finite (NaN/inf) initial rollout or trajectory, derivative, backward-pass gain or
 expected reduction, or a box QP that proxsuite does not solve (or a knot's QP with general
-constraints: unsolved, or infeasible, no control meets them), stops the solve and returns a Solution with ``converged=False`` and the reason
-(the last accepted, finite iterate; for a non-finite initial trajectory, that trajectory with cost inf).
+constraints: unsolved, or infeasible, no control meets them), stops the solve and returns a Solution
+with ``converged=False`` and the reason (the last accepted, finite iterate; for a non-finite initial
+trajectory, that trajectory with cost inf).
 A trial step whose states, controls or cost are not finite is never accepted.
 """
 from __future__ import annotations
@@ -119,11 +120,14 @@ class Problem(Protocol):
     u_lower: np.ndarray
     u_upper: np.ndarray
 
-    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray: ...
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """x_{i+1} = f(x_i, u_i), the discrete dynamics."""
 
-    def cost(self, xs: np.ndarray, us: np.ndarray) -> float: ...
+    def cost(self, xs: np.ndarray, us: np.ndarray) -> float:
+        """J = sum_i l(x_i, u_i) + l_N(x_N) of the trajectory xs (N+1, nx), us (N, nu)."""
 
-    def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives: ...
+    def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
+        """f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux at every knot, and the terminal cost's l_x, l_xx."""
 
 
 @dataclass
