@@ -396,7 +396,7 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
     BODY: one_link, two_link, four_link, an example-robot-data humanoid (see pinbal bodies) or a
     path to a URDF obeying pinbal's conventions (see pinbal template).
 
-    Writes OUT/cache/BODY_foot<f>/<direction>/library.npz and exchange_log.json, atomically, as
+    Writes OUT/cache/BODY_foot<f>/<direction>/library.npz and exchange_log.json (docs/outputs.md), atomically, as
     pinbal reproduce does (which then reuses them); resumable: a library already there with the
     same settings and seed is kept. Ctrl-C stops the solves at once (status 130). Progress on stderr:
     the bar of pinbal reproduce (grid pushes, the phase under way).

@@ -13,6 +13,7 @@ Light on purpose: nothing here imports Pinocchio (``pinbal.viz.server`` uses ``a
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -174,9 +175,20 @@ def body_label(body: str) -> str:
 
 def task_dir(out: Path, body: str, foot: float, direction: int, support: str = "box", friction: float = 0.8) -> Path:
     """The cache folder of one ``pinbal reproduce`` task (body, foot scale, direction); the contact
-    support's results (``pinbal.contact``) apart from the box's, by friction."""
+    support's results (``pinbal.contact``) apart from the box's, by friction. A URDF body's folder
+    carries its file's content digest (``content_tag``)."""
     tag = "" if support == "box" else f"_contact_mu{friction:g}"
-    return Path(out) / "cache" / f"{body_label(body)}_foot{foot:g}{tag}" / ("forward" if direction > 0 else "backward")
+    folder = f"{body_label(body)}{content_tag(body)}_foot{foot:g}{tag}"
+    return Path(out) / "cache" / folder / ("forward" if direction > 0 else "backward")
+
+
+def content_tag(body: str) -> str:
+    """'' for a named body; for a URDF file, '-' and the first 10 hex digits of the SHA-256 of its
+    bytes, so that the same file edited, or another file of the same name, has a cache of its own."""
+    path = Path(body)
+    if path.suffix.lower() != ".urdf" or not path.is_file():
+        return ""
+    return "-" + hashlib.sha256(path.read_bytes()).hexdigest()[:10]
 
 
 def push_name(push: float) -> str:

@@ -100,7 +100,7 @@ def test_a_urdf_body_named_by_a_relative_path_has_its_rows_found_by_the_claims(t
     result = run_task("mybody.urdf", 1.0, 1, tmp_path / "out", settings)
     assert result["body"] == str((tmp_path / "mybody.urdf").resolve())
     assert {r["body"] for r in result["rows"]} == {result["body"]}
-    assert (tmp_path / "out" / "cache" / "mybody.urdf_foot1" / "forward" / "+05.000_ddp.json").exists()
+    assert len(list((tmp_path / "out" / "cache").glob("mybody.urdf-*_foot1/forward/+05.000_ddp.json"))) == 1
     largest = {}
     for controller in ("ddp", "lqr"):
         rows = sorted((r for r in result["rows"] if r["controller"] == controller), key=lambda r: r["push"])
@@ -116,6 +116,23 @@ def test_a_urdf_body_named_by_a_relative_path_has_its_rows_found_by_the_claims(t
     rebuilt = results_from_tables(tmp_path / "out")
     assert [(r["body"], r["direction"]) for r in rebuilt] == [(result["body"], -1), (result["body"], 1)]
     assert next(c for c in evaluate(rebuilt[1:]) if c["id"] == "C21")["measured"] == c21["measured"]
+
+
+def test_a_urdf_edited_or_replaced_has_a_cache_folder_of_its_own(tmp_path):
+    """The reproduction's cache never hands an edited URDF (or another file of the same name) the
+    results of the old one: the folder carries the file's digest."""
+    urdf = tmp_path / "a" / "mybody.urdf"
+    urdf.parent.mkdir()
+    shutil.copy(urdf_path_of("one_link"), urdf)
+    first = task_dir(tmp_path / "out", str(urdf), 1.0, 1)
+    assert task_dir(tmp_path / "out", str(urdf), 1.0, 1) == first
+    urdf.write_text(urdf.read_text().replace('effort="', 'effort="1'))  # stronger joints
+    assert task_dir(tmp_path / "out", str(urdf), 1.0, 1) != first
+    other = tmp_path / "b" / "mybody.urdf"
+    other.parent.mkdir()
+    shutil.copy(urdf_path_of("two_link"), other)
+    assert task_dir(tmp_path / "out", str(other), 1.0, 1) not in (first, task_dir(tmp_path / "out", str(urdf), 1.0, 1))
+    assert task_dir(tmp_path / "out", "one_link", 1.0, 1).parent.name == "one_link_foot1"
 
 
 @pytest.mark.slow
