@@ -534,7 +534,7 @@ def describe(name: str) -> dict:
     robot = load_robot(name)
     model = robot.model
     try:
-        reduction = reduce_robot(name, default=True)
+        reduction = reduce_robot(name, default=True, robot=robot)
         chain = ", ".join(reduction.joints) + "".join(f"; filled: {line}" for line in reduction.filled)
         data = model.createData()
         pin.forwardKinematics(model, data, reduction.neutral)
