@@ -9,6 +9,7 @@ each direction with the foot drawn (Figs. 1, 6, 12, 13, 17).
 """
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -25,6 +26,17 @@ from pinbal.rows import select_rows  # noqa: E402
 from pinbal.viz.strobe import write_strobe_html  # noqa: E402
 
 STROBE_SECONDS = 0.25
+
+
+def _suptitle(fig, text: str) -> None:
+    """The figure's title, wrapped onto as many lines as keep each inside 95 % of the figure's
+    width (a long title is not cut at the figure's edges); the constrained layout makes room."""
+    title = fig.suptitle(text)
+    renderer = fig.canvas.get_renderer()
+    chars = len(text)
+    while title.get_window_extent(renderer).width > 0.95 * fig.bbox.width and chars > 20:
+        chars = int(0.9 * chars)
+        title.set_text("\n".join(textwrap.wrap(text, chars)))
 
 
 def _save(fig, path: Path) -> Path:
@@ -56,7 +68,8 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
         return None
     joints = rows[0]["joints"]
     switch = next((abs(r["push"]) for r in rows if r["strategy"] != "ankle" and not r["falls"]), np.inf)
-    fig, axes = plt.subplots(2, len(joints), figsize=(4 * len(joints), 6.5), squeeze=False, sharex=True)
+    fig, axes = plt.subplots(2, len(joints), figsize=(4 * len(joints), 6.5), squeeze=False, sharex=True,
+                             layout="constrained")
     cmap = plt.get_cmap("viridis")
     largest = max(abs(r["push"]) for r in rows)
     for row in rows:
@@ -73,9 +86,8 @@ def trajectories_figure(out: Path, results, body: str, foot: float) -> Path | No
         axes[1, j].set_ylabel(f"{joint} torque (N m)")
         axes[1, j].set_xlabel("time (s)")
     axes[0, -1].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{body}, foot x{foot:g}, balanced forward pushes "
-                 "(optimized; solid: below the first non-ankle strategy, dashed: from it)")
-    fig.tight_layout()
+    _suptitle(fig, f"{body}, foot x{foot:g}, balanced forward pushes "
+                   "(optimized; solid: below the first non-ankle strategy, dashed: from it)")
     return _save(fig, Path(out) / "figures" / f"{body_label(body)}_foot{foot:g}_trajectories.png")
 
 
@@ -87,7 +99,7 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
         return None
     rows0 = select_rows(results, body, feet[0], "ddp")
     joints = rows0[0]["joints"]
-    fig, axes = plt.subplots(1, len(joints), figsize=(4 * len(joints), 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, len(joints), figsize=(4 * len(joints), 3.8), squeeze=False, layout="constrained")
     for foot, marker in zip(feet, ("o", "s")):
         for controller, style in (("ddp", "-"), ("lqr", ":")):
             rows = select_rows(results, body, foot, controller)
@@ -106,8 +118,7 @@ def displacement_figure(out: Path, results, body: str) -> Path | None:
         axes[0, j].set_ylabel(f"max {joint} displacement (rad)")
         axes[0, j].axhline(0, color="grey", lw=0.5)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"{body}: signed maximum joint displacement vs push (red x: falls)")
-    fig.tight_layout()
+    _suptitle(fig, f"{body}: signed maximum joint displacement vs push (red x: falls)")
     return _save(fig, Path(out) / "figures" / f"{body_label(body)}_displacement.png")
 
 
@@ -119,7 +130,8 @@ def shoulder_figure(out: Path, results, body: str) -> Path | None:
     if first is None or "shoulder" not in first["joints"]:
         return None
     j = first["joints"].index("shoulder")
-    fig, axes = plt.subplots(1, len(feet), figsize=(6 * len(feet), 4.2), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, len(feet), figsize=(6 * len(feet), 4.2), squeeze=False, sharey=True,
+                             layout="constrained")
     for ax, foot in zip(axes[0], feet):
         rows = rows_of[foot]
         largest = max((abs(r["push"]) for r in rows), default=1.0)
@@ -135,12 +147,9 @@ def shoulder_figure(out: Path, results, body: str) -> Path | None:
         ax.set_xlabel("time (s)")
         ax.legend(fontsize=6, ncol=2)
     axes[0, 0].set_ylabel("shoulder angle (rad), + arm forward")
-    fig.suptitle(f"{body}: shoulder, balanced pushes (solid forward, dashed backward, red: largest backward)")
-    fig.tight_layout()
+    _suptitle(fig, f"{body}: shoulder, balanced pushes (solid forward, dashed backward, red: largest backward)")
     path = Path(out) / "figures" / f"{body_label(body)}_shoulder.png"
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _segments(body, q):
@@ -167,7 +176,8 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
     if not panels:
         return None
     body = load_body(body_name, foot)
-    fig, axes = plt.subplots(1, len(panels), figsize=(max(5 * len(panels), 7.5), 5), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(max(5 * len(panels), 7.5), 5), squeeze=False,
+                             layout="constrained")
     for ax, row in zip(axes[0], panels):
         t, q, _ = _trajectory(out, body_name, foot, row)
         names = [next((f.name for f in body.model.frames if f.parentJoint == j and f.type == pin.FrameType.BODY),
@@ -193,8 +203,7 @@ def strobe_figure(out: Path, results, body_name: str, foot: float) -> Path | Non
         ax.set_ylabel("z (m)")
         ax.set_title(f"{row['push']:+g} N s, {row['strategy']} strategy, every {STROBE_SECONDS} s")
         ax.legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"{body_name}, foot x{foot:g}: largest balanced pushes (later frames darker)")
-    fig.tight_layout()
+    _suptitle(fig, f"{body_name}, foot x{foot:g}: largest balanced pushes (later frames darker)")
     path = _save(fig, Path(out) / "figures" / f"{body_label(body_name)}_foot{foot:g}_strobe.png")
     for row in panels:  # the same strobes as pages to turn around in a browser, next to the PNG
         page = path.with_name(f"{body_label(body_name)}_foot{foot:g}_{_push_name(row['push'])}_strobe.html")
