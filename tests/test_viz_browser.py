@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from test_viz_replay import lqr_result, plain_urdf, run_replay, serving, write_result
+from test_viz_replay import lqr_result, plain_urdf, run_replay, serving, with_summary, write_result
 
+from pinbal.viz.replay import LINK_PALETTE
 from pinbal.viz.server import with_overlay
 from pinbal.viz.strobe import write_strobe_html
 
@@ -122,12 +123,13 @@ def test_static_page_shows_a_title_a_moving_time_readout_a_legend_and_labels(tmp
     assert run_replay(write_result(tmp_path / "r", "four_link", 12.5), "--html", page, "--strobe", 1.0).exit_code == 0
     early, late = (rendered_dom(page.as_uri(), tmp_path / f"profile{ms}", ms) for ms in (600, 2400))
     for dom in (early, late):
-        assert element_text(dom, "pinbal-title") == "four_link: push +12.5 N s, full foot, ddp"
+        assert element_text(dom, "pinbal-title") == "four_link: +12.5 N s, full foot, ddp"
         assert re.search(r'id="pinbal-play"[^>]*>(play|pause)<', dom) and 'id="pinbal-scrub"' in dom
     assert 0.0 < readout_seconds(early) < readout_seconds(late) <= 4.0  # the replay plays: its clock moves
     legend = re.findall(r'<li><span style="background:\s*([^"]+)"></span>(\w+)</li>', late)
-    # four_link.urdf's links and their materials' rgba: foot_black, leg_blue (calf, thigh), torso_orange, arm_green
-    rgba = {"foot": (0.05, 0.05, 0.05), "calf": (0.15, 0.35, 0.85), "thigh": (0.15, 0.35, 0.85),
+    # four_link.urdf's links and their materials' rgba: foot_black, leg_blue (calf, thigh), torso_orange,
+    # arm_green; the thigh, whose leg_blue the calf already shows, in LINK_PALETTE's brown
+    rgba = {"foot": (0.05, 0.05, 0.05), "calf": (0.15, 0.35, 0.85), "thigh": LINK_PALETTE[4],
             "torso": (0.9, 0.45, 0.1), "arm": (0.1, 0.65, 0.3)}
     assert [link for _, link in legend] == list(rgba)
     for colour, link in legend:
@@ -144,9 +146,10 @@ def test_static_page_shows_a_title_a_moving_time_readout_a_legend_and_labels(tmp
 
 
 def test_served_page_carries_the_overlay(tmp_path):
-    with serving(write_result(tmp_path / "r", "two_link"), "--strobe", "0") as (_, url):
+    result = with_summary(write_result(tmp_path / "r", "two_link"), falls=False, strategy="hip")
+    with serving(result, "--strobe", "0") as (_, url):
         dom = rendered_dom(url, tmp_path / "profile", 2000)
-    assert element_text(dom, "pinbal-title") == "two_link: push +10 N s, full foot, ddp"
+    assert element_text(dom, "pinbal-title") == "two_link: +10 N s, full foot, ddp: balances, hip strategy"
     assert readout_seconds(dom) > 0.0
 
 
@@ -170,3 +173,29 @@ def test_the_scrubber_pauses_the_replay_at_the_chosen_time(tmp_path):
     dom = rendered_dom(page.as_uri(), tmp_path / "profile", 2400)
     assert element_text(dom, "pinbal-time") == "t = 1.50 s"  # and there it stays: paused
     assert re.search(r'id="pinbal-play"[^>]*>play<', dom)  # the button now offers to play
+
+
+def test_the_page_uses_its_width(tmp_path):
+    """A two-link 4 s replay with its strobe every 0.25 s (17 copies) at 1280 x 720: the scene's links
+    are drawn across the page, in each third of its width above and below its middle (under the
+    title and legend); the copies' times lie inside the window, none over another."""
+    page = tmp_path / "two_link.html"
+    assert run_replay(write_result(tmp_path / "r", "two_link", 22.0), "--html", page, "--strobe", 0.25).exit_code == 0
+    png = screenshot(page.as_uri(), tmp_path / "wide.png", tmp_path / "profile")
+    image = np.asarray(Image.open(png).convert("HSV"), dtype=float) / 255
+    hue, saturation, value = image[..., 0] * 360, image[..., 1], image[..., 2]
+
+    def near(target: float) -> np.ndarray:
+        return np.minimum(np.abs(hue - target), 360 - np.abs(hue - target)) < 15
+
+    links = (near(HUES["leg"]) | near(HUES["torso"])) & (saturation > 0.25) & (value > 0.2)
+    links[:150] = False  # the title, controls and legend's swatches
+    # the old layout (the replay and the overlay small above the middle, the copies in one line below)
+    # left the upper thirds at either side without a link pixel
+    cells = {(row, column): int(links[top:bottom, left:left + 427].sum())
+             for row, (top, bottom) in enumerate(((150, 360), (360, 720))) for column, left in enumerate((0, 427, 853))}
+    assert all(count >= 300 for count in cells.values()), f"link pixels by (row, third): {cells}"
+    labels = placed_labels(rendered_dom(page.as_uri(), tmp_path / "dom", 2400))
+    times = [labels[f"{0.25 * k:.2f} s"] for k in range(17)]
+    assert all(0 < left < 1280 and 0 < top < 720 for left, top in times), times
+    assert all(abs(a[0] - b[0]) > 40 or abs(a[1] - b[1]) > 12 for i, a in enumerate(times) for b in times[i + 1:]), times

@@ -19,6 +19,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pinocchio as pin
 import psutil
 import pytest
 import umsgpack
@@ -30,8 +31,28 @@ from pinbal.reproduce import run_task, task_dir
 from pinbal.settings import BalanceSettings
 from pinbal.trajectory_file import read_trajectory, write_trajectory
 from pinbal.viz.command import replay
-from pinbal.viz.replay import LINK_PALETTE, Extent, extent_of, load_result
-from pinbal.viz.strobe import ROW_GAP, row_offsets, strobe_indices, write_strobe_html
+from pinbal.viz.replay import (
+    FOOT_BOTTOM,
+    GROUND_OVERHANG,
+    LABEL_DROP,
+    LINK_PALETTE,
+    Extent,
+    extent_of,
+    framed,
+    link_colours,
+    load_result,
+    view_half_height,
+    visual_model,
+)
+from pinbal.viz.strobe import (
+    ROW_DROP,
+    ROW_GAP,
+    VIEW_GAP,
+    row_offsets,
+    strobe_indices,
+    strobe_layout,
+    write_strobe_html,
+)
 
 DURATION, DT = 4.0, 0.01
 # joint angles at the deepest point of the lean: ankle, then hip (two-link) or knee, hip, shoulder
@@ -152,6 +173,40 @@ def write_old_result(directory: Path, body: str = "two_link") -> Path:
     return directory
 
 
+def with_summary(directory: Path, **fields) -> Path:
+    """The result in ``directory`` with its summary.json's ``fields`` replaced (None: removed)."""
+    path = directory / "summary.json"
+    summary = json.loads(path.read_text()) | fields
+    path.write_text(json.dumps({key: value for key, value in summary.items() if value is not None}))
+    return directory
+
+
+@pytest.mark.parametrize("foot, fields, title", [
+    (1.0, {"falls": False, "strategy": "hip"}, "two_link: +22 N s, full foot, ddp: balances, hip strategy"),
+    (0.5, {"falls": False, "strategy": "ankle"}, "two_link: +22 N s, half foot, ddp: balances, ankle strategy"),
+    (0.7, {"falls": True, "strategy": "fall"}, "two_link: +22 N s, foot x0.7, ddp: FALLS"),
+    (1.0, {"falls": True, "strategy": "hip"}, "two_link: +22 N s, full foot, ddp: FALLS"),  # falls wins
+    (1.0, {"falls": False}, "two_link: +22 N s, full foot, ddp: balances"),
+    (1.0, {}, "two_link: +22 N s, full foot, ddp"),  # an older summary, without the verdict
+])
+def test_the_title_gives_the_verdict_and_the_strategy(tmp_path, foot, fields, title):
+    directory = with_summary(write_result(tmp_path / "r", "two_link", 22.0, foot_scale=np.array(foot)),
+                             foot_scale=foot, **fields)
+    assert load_result(directory).title == title
+    assert load_result(directory / "trajectory.npz").title == title
+
+
+def test_the_title_without_a_summary_or_with_another_push_s_leaves_the_verdict_out(tmp_path):
+    directory = with_summary(write_result(tmp_path / "r"), falls=False, strategy="hip")
+    assert load_result(directory).title == "two_link: +10 N s, full foot, ddp: balances, hip strategy"
+    with_summary(directory, push=20.0)  # a summary.json left from another run: not this trajectory's
+    assert load_result(directory).title == "two_link: +10 N s, full foot, ddp"
+    (directory / "summary.json").write_text("{not json")
+    assert load_result(directory).title == "two_link: +10 N s, full foot, ddp"
+    (directory / "summary.json").unlink()
+    assert load_result(directory).title == "two_link: +10 N s, full foot, ddp"
+
+
 def test_an_old_result_of_a_built_in_body_still_replays(tmp_path):
     result = load_result(write_old_result(tmp_path / "old"))
     assert result.body.name == "two_link" and result.body.joint_names == ("ankle", "hip")
@@ -184,7 +239,7 @@ def test_a_result_replays_from_a_moved_folder_after_its_urdf_is_deleted(tmp_path
     outcome = run_replay(moved, "--html", page, "--strobe", 0)
     assert outcome.exit_code == 0, outcome.output
     html = page.read_text()
-    assert "my_body: push +5 N s, full foot, lqr" in html
+    assert "my_body: +5 N s, full foot, lqr: balances, ankle strategy" in html
     # the links without a material are drawn in distinct palette colours, not meshcat's default grey
     colours = {path.rsplit("/", 1)[1]: c["object"]["materials"][0]["color"]
                for path, c in commands_at(scene_commands(page), "set_object", "/meshcat/replay/visuals/.*").items()}
@@ -194,6 +249,29 @@ def test_a_result_replays_from_a_moved_folder_after_its_urdf_is_deleted(tmp_path
     used = [nearest(value) for value in rgb.values()]
     assert all(np.abs(LINK_PALETTE[k] - value).max() <= 1 / 255 for k, value in zip(used, rgb.values())), colours
     assert len(set(used)) == 3, colours
+
+
+def template_urdf(path: Path) -> Path:
+    """`pinbal template > PATH`: a three-link body whose shank and thigh share the material leg_blue."""
+    made = CliRunner().invoke(cli, ["template"])
+    assert made.exit_code == 0, made.output
+    path.write_text(made.output)
+    return path
+
+
+@pytest.mark.parametrize("body", ["four_link", "template"])
+def test_links_sharing_a_material_get_their_own_legend_colours(tmp_path, body):
+    body = load_body(template_urdf(tmp_path / "body.urdf") if body == "template" else body)
+    colours = link_colours(body)
+    moving = [frame.name for frame in body.model.frames
+              if frame.type == pin.FrameType.BODY and frame.parentJoint != 0 and frame.name in colours]
+    assert len(moving) == body.nq, colours  # every moving link is in the legend
+    assert len(set(colours.values())) == len(colours), colours  # each in a colour of its own
+    shared = ("calf", "thigh") if body.name == "four_link" else ("shank", "thigh")
+    assert colours[shared[0]] == "#2659d9"  # the first keeps the URDF's colour (leg_blue 0.15 0.35 0.85)
+    # the scene paints each link as its legend says
+    painted = {item.name.rsplit("_", 1)[0]: item.meshColor[:3] for item in visual_model(body).geometryObjects}
+    assert {link: "#%02x%02x%02x" % tuple(round(255 * c) for c in rgb) for link, rgb in painted.items()} == colours
 
 
 def test_the_stored_trajectory_names_its_joints_units_costs_and_body(tmp_path):
@@ -264,11 +342,19 @@ def test_strobe_page_holds_fading_copies_every_dt_overlaid_and_side_by_side(tmp_
         opacity = [torsos[path]["object"]["materials"][0].get("opacity", 1.0) for path in sorted(torsos)]
         assert opacity[0] == pytest.approx(0.2) and opacity[-1] == 1.0 and np.all(np.diff(opacity) > 0)
     placed = commands_at(commands, "set_transform", "/meshcat/strobe/row/\\d+")
-    x = np.array([placed[path]["matrix"][12] for path in sorted(placed)])
-    assert np.all(np.diff(x) > 0.2) and np.allclose(np.diff(x), np.diff(x)[0])
+    x, z = (np.array([placed[path]["matrix"][k] for path in sorted(placed)]) for k in (12, 14))
+    # side by side in lines, top line first, each left to right in columns of one pitch
+    lines = [np.flatnonzero(z == height) for height in sorted(set(z), reverse=True)]
+    assert len(lines) >= 1 and np.concatenate(lines).tolist() == list(range(9))
+    pitch = np.diff(x[lines[-1]])[0] if len(lines[-1]) > 1 else np.diff(x[lines[0]])[0]
+    assert pitch > 0.2 and all(np.allclose(np.diff(x[line]), pitch) for line in lines)
+    assert all(np.allclose(x[line] / pitch, np.round(x[line] / pitch)) for line in lines)
     times = [label for label in overlay_spec(page)["labels"] if label["kind"] == "time"]
     assert [label["text"] for label in times] == [f"{0.5 * k:.2f} s" for k in range(9)]
     assert [label["at"][0] for label in times] == pytest.approx(x)  # under each copy
+    assert [label["at"][2] for label in times] == pytest.approx(z + FOOT_BOTTOM - LABEL_DROP)
+    grounds = commands_at(commands, "set_transform", "/meshcat/strobe/row/ground/\\d+")
+    assert sorted(c["matrix"][14] for c in grounds.values()) == sorted(set(z))  # a ground under each line
     assert overlay_spec(page)["clock"] is None  # no animation on a strobe-only page
 
 
@@ -291,6 +377,45 @@ def test_row_offsets_keep_neighbours_apart():
     placed = [extent.shifted(dx) for extent, dx in zip(extents, offsets)]
     gaps = [right.xmin - left.xmax for left, right in zip(placed, placed[1:])]
     assert min(gaps) == pytest.approx(ROW_GAP)
+
+
+@pytest.mark.parametrize("copies, width", [(17, 0.5), (9, 0.9), (5, 0.9), (17, 2.2), (1, 0.5)])
+def test_the_strobe_layout_fills_a_wide_window_without_overlaps(copies, width):
+    """The replay beside, the overlay, then the copies in lines: nothing overlaps, the replay is as tall
+    as the lines, and the scene shows larger than with the copies in one line under the other two."""
+    upright = Extent(-width / 2, width / 2, FOOT_BOTTOM, 2.0)
+    extents = [upright.union(Extent(-0.6, 0.0, 1.45, 1.55))] + [upright] * (copies - 1)  # the first: the arrow
+    overlay, replay = Extent(-0.6, max(0.5, width), FOOT_BOTTOM, 2.0), Extent(-0.6, 0.5, FOOT_BOTTOM, 2.0)
+    layout = strobe_layout(extents, overlay, replay)
+    placed = [[extent.shifted(x, z) for extent, (x, z) in zip(extents[first:], line)]
+              for first, line in zip(np.cumsum([0] + [len(line) for line in layout.lines]), layout.lines)]
+    assert sum(len(line) for line in placed) == copies
+    for line in placed:  # neighbours ROW_GAP apart at least, the lines ROW_DROP apart
+        assert all(right.xmin - left.xmax >= ROW_GAP - 1e-9 for left, right in zip(line, line[1:]))
+    for upper, lower in zip(placed, placed[1:]):
+        assert min(e.zmin for e in upper) - max(e.zmax for e in lower) >= ROW_DROP - 1e-9
+    shown_overlay = overlay.shifted(layout.overlay_x)
+    assert placed[0][0].xmin - shown_overlay.xmax >= VIEW_GAP - 1e-9  # the overlay, then the copies
+    grid = Extent(min(e.xmin for line in placed for e in line), max(e.xmax for line in placed for e in line),
+                  min(e.zmin for line in placed for e in line), max(e.zmax for line in placed for e in line))
+    grid = grid.union(shown_overlay)
+    zoom, (bx, bz) = layout.zoom, layout.beside_at
+    assert zoom >= 1 and bx + zoom * replay.xmax <= grid.xmin - VIEW_GAP + 1e-9  # the replay on the left
+    assert bz + zoom * replay.zmin == pytest.approx(grid.zmin)
+    assert zoom == 1 or bz + zoom * replay.zmax == pytest.approx(grid.zmax)  # as tall as the lines
+    # against the old layout, the replay and the overlay side by side above the copies in one line:
+    # more of the window filled (the views' rectangles), the copies about as large or larger
+    row = sum(e.xmax - e.xmin for e in extents) + ROW_GAP * (copies - 1)
+    old = Extent(-GROUND_OVERHANG, max(row, replay.xmax - replay.xmin + VIEW_GAP + overlay.xmax - overlay.xmin)
+                 + GROUND_OVERHANG, FOOT_BOTTOM - 2.0 - ROW_DROP, 2.0)  # the grounds' ends included, as in the layout
+    area = lambda e: (e.xmax - e.xmin) * (e.zmax - e.zmin)  # noqa: E731
+    window = lambda e: 4 * view_half_height(framed(e)) ** 2 * 16 / 9  # noqa: E731
+    content = sum(map(area, extents)) + area(overlay)
+    filled, filled_before = (content + zoom ** 2 * area(replay)) / window(layout.extent), (content + area(replay)) / window(old)
+    larger = view_half_height(framed(old)) / view_half_height(framed(layout.extent))
+    assert filled > 1.2 * filled_before and larger > 0.9, (filled, filled_before, larger)
+    if copies == 17 and width == 0.5:  # a two-link 4 s run every 0.25 s: wrapped, the copies larger, the replay 2x
+        assert len(layout.lines) == 2 and larger > 1.1 and zoom > 2 and filled > 1.5 * filled_before
 
 
 def test_the_server_listens_on_127_0_0_1_only_and_stops_on_ctrl_c(tmp_path):
@@ -319,4 +444,4 @@ def test_a_reproduce_cache_entry_is_a_trajectory_file_that_replays(tmp_path):
     assert stored.tau.shape == (len(stored.t) - 1, 1) and stored.tau[0].tolist() == summary["tau0"]
     page = tmp_path / "page.html"
     assert run_replay(entry, "--html", page, "--strobe", 0).exit_code == 0
-    assert "one_link: push +5 N s, full foot, library" in page.read_text()
+    assert "one_link: +5 N s, full foot, library: balances, ankle strategy" in page.read_text()

@@ -17,8 +17,9 @@ from pinbal.viz.strobe import show_strobe
 
 
 def show(viewer: meshcat.Visualizer, result: Result, page: Page, speed: float, strobe_dt: float) -> None:
-    """The whole scene: the replay on the left, the strobe views (unless strobe_dt is 0) beside and
-    below; ``page`` collects the overlay's labels and clock."""
+    """The whole scene: the replay on the left, the strobe views (unless strobe_dt is 0) right of it,
+    the replay zoomed to their height (``pinbal.viz.strobe``); ``page`` collects the overlay's
+    labels and clock."""
     prepare_scene(viewer)
     extent = show_replay(viewer, result, page, speed)
     if strobe_dt > 0:
@@ -45,10 +46,12 @@ def replay(result: Path, strobe_dt: float, serve: bool, html_path: Path | None, 
 
     RESULT is a result directory (from `pinbal solve --out DIR`) or its trajectory.npz. The page
     shows the body from the side (it faces +x, to the right) with the push as a red arrow at t = 0:
-    the replay, looping, on the left; copies every --strobe seconds, fading in with time, overlaid
-    to its right and side by side below, each with its time. A title names the body, push, foot
-    and controller; play/pause, a time scrubber and readout, a legend of link colours and a scale
-    in metres lie over the scene. The result's URDF is stored in it: it replays from anywhere.
+    the replay, looping, on the left, as tall as the strobe views; copies every --strobe seconds,
+    fading in with time, overlaid right of it, then side by side, in as many lines as fill a 16:9
+    window best, each with its time. A title names the body, push, foot, controller and verdict
+    (balances and the strategy, or FALLS); play/pause, a time scrubber and readout, a legend of
+    link colours (each link its own) and a scale in metres lie over the scene. The result's URDF
+    is stored in it: it replays from anywhere.
 
     \b
     Examples:

@@ -5,6 +5,8 @@ the right and z is up) on a white background, with a grey ground line under the 
 """
 from __future__ import annotations
 
+import colorsys
+import json
 import math
 import shutil
 import tempfile
@@ -31,6 +33,7 @@ ARROW_COLOUR = 0xD62728
 GROUND_COLOUR = 0x9A9A9A
 SCALE_COLOUR = 0x333333
 SCALE_STEP = 0.5  # m between the ground scale's ticks
+GROUND_OVERHANG = 0.2  # m the ground reaches beyond what stands on it, at either end
 # links without a <material>: distinct colours, none of them the arrow's red or the ground's grey
 LINK_PALETTE = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.58, 0.4, 0.74),
                 (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81))
@@ -55,14 +58,22 @@ class Result:
     q: np.ndarray
     push: float
     controller: str
+    falls: bool | None = None  # the run's verdict and strategy, from its summary; None: not recorded
+    strategy: str | None = None
 
     @property
     def title(self) -> str:
-        """Body, push, foot and controller, as the page's title shows them."""
+        """Body, push, foot, controller and verdict, as the page's title shows them:
+        "two_link: +22 N s, full foot, ddp: balances, hip strategy" (or ": FALLS")."""
         scale = self.body.foot_scale
         foot = {1.0: "full foot", 0.5: "half foot"}.get(scale, f"foot x{scale:g}")
         controller = self.controller or "controller not recorded"
-        return f"{self.body.name}: push {self.push:+g} N s, {foot}, {controller}"
+        title = f"{self.body.name}: {self.push:+g} N s, {foot}, {controller}"
+        if self.falls or self.strategy == "fall":
+            return f"{title}: FALLS"
+        verdict = [] if self.falls is None else ["balances"]
+        verdict += [f"{self.strategy} strategy"] if self.strategy else []
+        return f"{title}: {', '.join(verdict)}" if verdict else title
 
 
 def load_result(path: str | Path) -> Result:
@@ -87,8 +98,26 @@ def load_result(path: str | Path) -> Result:
         raise InputError(f"{npz}: {str(error).replace(str(urdf), 'its stored URDF')}") from error
     weakref.finalize(body, shutil.rmtree, folder, ignore_errors=True)  # the URDF file lives as long as the body
     _check_trajectory(npz, body, trajectory.t, trajectory.q)
+    summary = _summary_of(npz, trajectory.push, trajectory.controller)
+    falls, strategy = summary.get("falls"), summary.get("strategy")
     return Result(source=npz, body=body, t=trajectory.t, q=trajectory.q, push=trajectory.push,
-                  controller=trajectory.controller)
+                  controller=trajectory.controller, falls=falls if isinstance(falls, bool) else None,
+                  strategy=strategy if isinstance(strategy, str) and strategy else None)
+
+
+def _summary_of(npz: Path, push: float, controller: str) -> dict:
+    """The summary written beside the trajectory file: ``<stem>.json`` (a reproduction's cache
+    entry) or ``summary.json`` (``pinbal solve --out DIR``); {} when there is none, it is not
+    JSON, or it is another run's (its push or controller differ)."""
+    for path in (npz.with_suffix(".json"), npz.parent / "summary.json"):
+        try:
+            summary = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if (isinstance(summary, dict) and summary.get("push") == push
+                and summary.get("controller", controller) == controller):
+            return summary
+    return {}
 
 
 def _check_trajectory(npz: Path, body: Body, t: np.ndarray, q: np.ndarray) -> None:
@@ -148,22 +177,56 @@ def _box_corners(item: pin.GeometryObject) -> np.ndarray:
 
 
 def visual_model(body: Body) -> pin.GeometryModel:
-    """The URDF's visual geometry, the foot scaled along x by the body's foot scale, and the links
-    without a colour of their own in distinct colours of LINK_PALETTE."""
+    """The URDF's visual geometry, the foot scaled along x by the body's foot scale, and every link
+    in a colour of its own (``_paint_distinct``): the links without a colour, and those whose
+    colour an earlier link already has (a shared material), in free colours of LINK_PALETTE."""
     geometry = pin.buildGeomFromUrdfString(body.model, body.urdf_xml, pin.GeometryType.VISUAL,
                                            package_dirs=[str(body.urdf_path.parent)])
     robot = etree.fromstring(body.urdf_xml.encode())
     visuals = len(robot.findall("link/visual"))
     if geometry.ngeoms != visuals:
         raise InputError(f"{body.urdf_path}: Pinocchio loaded {geometry.ngeoms} of its {visuals} <visual> elements")
-    uncoloured = _links_without_colour(robot)
+    visuals_of: dict[str, list[pin.GeometryObject]] = {}  # link name: its visuals, in the URDF's order
     for item in geometry.geometryObjects:
         if item.parentJoint == 0:
             item.meshScale = np.array([body.foot_scale, 1.0, 1.0])
-        link = body.model.frames[item.parentFrame].name
-        if link in uncoloured:
-            item.meshColor = np.array([*LINK_PALETTE[uncoloured.index(link) % len(LINK_PALETTE)], 1.0])
+        visuals_of.setdefault(body.model.frames[item.parentFrame].name, []).append(item)
+    _paint_distinct(visuals_of, set(_links_without_colour(robot)))
     return geometry
+
+
+DISTINCT = 0.3  # RGB distance (0-1 scale) under which a free colour is too near one already shown
+RESERVED = (tuple(((ARROW_COLOUR >> s) & 255) / 255 for s in (16, 8, 0)),
+            tuple(((GROUND_COLOUR >> s) & 255) / 255 for s in (16, 8, 0)), (1.0, 1.0, 1.0))  # arrow, ground, background
+
+
+def _paint_distinct(visuals_of: dict[str, list[pin.GeometryObject]], uncoloured: set[str]) -> None:
+    """Paint each link's visuals so that no two links look alike: a link keeps its URDF colour (its
+    first visual's) unless it has none or an earlier link shows the same; then it takes the first
+    colour of LINK_PALETTE (then of further hues) far from every link's URDF colour, every colour
+    given so far and the arrow's, ground's and background's."""
+    def rgb(item: pin.GeometryObject) -> tuple[float, ...]:
+        return tuple(round(255 * float(c)) / 255 for c in item.meshColor[:3])
+    own = {link: rgb(items[0]) for link, items in visuals_of.items() if link not in uncoloured}
+    shown: list[tuple[float, ...]] = []
+    for link, items in visuals_of.items():
+        colour = own.get(link)
+        if colour is None or colour in shown:
+            free = _free_colour([*RESERVED, *own.values(), *shown])
+            for item in items:
+                if colour is None or rgb(item) == colour:
+                    item.meshColor = np.array([*free, item.meshColor[3] if colour is not None else 1.0])
+            colour = tuple(round(255 * c) / 255 for c in free)
+        shown.append(colour)
+
+
+def _free_colour(taken: list[tuple[float, ...]]) -> tuple[float, float, float]:
+    """The first of LINK_PALETTE, then of hues a golden angle apart, at least DISTINCT from every
+    colour ``taken``; if none is, the one farthest from them."""
+    hues = [colorsys.hsv_to_rgb((0.1 + 0.618034 * k) % 1.0, 0.7, 0.75) for k in range(64)]
+    candidates = [tuple(c) for c in (*LINK_PALETTE, *hues)]
+    distance = [min(math.dist(c, t) for t in taken) for c in candidates]
+    return next((c for c, d in zip(candidates, distance) if d >= DISTINCT), candidates[int(np.argmax(distance))])
 
 
 def _links_without_colour(robot: etree._Element) -> list[str]:
@@ -228,7 +291,7 @@ def draw_push_arrow(node: meshcat.Visualizer, body: Body, q: np.ndarray, push: f
 
 def draw_ground(node: meshcat.Visualizer, extent: Extent) -> None:
     """A thin grey slab under the foot, spanning ``extent`` along x."""
-    width = extent.xmax - extent.xmin + 0.4
+    width = extent.xmax - extent.xmin + 2 * GROUND_OVERHANG
     node.set_object(mg.Box([width, 0.4, 0.02]), mg.MeshLambertMaterial(color=GROUND_COLOUR))
     node.set_transform(tf.translation_matrix([(extent.xmin + extent.xmax) / 2, 0.0, FOOT_BOTTOM - 0.01]))
 
@@ -253,16 +316,28 @@ def prepare_scene(viewer: meshcat.Visualizer) -> None:
     viewer["/Background"].set_property("bottom_color", [1.0, 1.0, 1.0])
 
 
+def framed(extent: Extent) -> Extent:
+    """``extent`` with the room the view keeps below it for the labels under the grounds and above
+    it for the overlay's title and legend."""
+    height = extent.zmax - extent.zmin
+    return Extent(extent.xmin, extent.xmax, extent.zmin - LABEL_ROOM, extent.zmax + TITLE_ROOM * height)
+
+
+def view_half_height(framed_extent: Extent, aspect: float = 16 / 9) -> float:
+    """Half the height (m) a window of ``aspect`` shows at the distance that fits the extent in it,
+    with a margin: the smaller, the larger the scene on the page."""
+    width, height = framed_extent.xmax - framed_extent.xmin, framed_extent.zmax - framed_extent.zmin
+    return 0.55 * max(height, width / aspect)
+
+
 def side_view(viewer: meshcat.Visualizer, extent: Extent, aspect: float = 16 / 9, fov: float = 30.0) -> None:
     """Centre ``extent`` on the origin, which the camera orbits, and look at it along +y.
 
     The camera is as far as it needs to be for ``extent`` to fill a window of the given aspect,
     with room below for the labels under the grounds and above for the overlay's title and legend.
     """
-    height = extent.zmax - extent.zmin
-    extent = Extent(extent.xmin, extent.xmax, extent.zmin - LABEL_ROOM, extent.zmax + TITLE_ROOM * height)
-    half_height = 0.55 * max(extent.zmax - extent.zmin, (extent.xmax - extent.xmin) / aspect)
-    distance = half_height / math.tan(math.radians(fov) / 2)
+    extent = framed(extent)
+    distance = view_half_height(extent, aspect) / math.tan(math.radians(fov) / 2)
     centre = [(extent.xmin + extent.xmax) / 2, 0.0, (extent.zmin + extent.zmax) / 2]
     viewer.set_transform(tf.translation_matrix([-c for c in centre]))
     camera = viewer["/Cameras/default/rotated/<object>"]
