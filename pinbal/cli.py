@@ -52,7 +52,9 @@ def _common_options(command):
                      help="Write the summary as JSON to this file ('-': standard output)."),
         click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
                      help="Save trajectory.npz (t, q, v, tau, K) and summary.json in this folder."),
-        click.option("--quiet", is_flag=True, help="No progress lines."),
+        click.option("--quiet", is_flag=True,
+                     help="No progress lines, nor the notice that numba compiles kernels before the run "
+                          "(pinbal warmup compiles them ahead)."),
         click.option("--debug", is_flag=True, help="On bad input, also print the Python traceback."),
     ]
     for option in reversed(options):
@@ -77,24 +79,17 @@ def _engine_options(command):
     return command
 
 
-FIRST_COMPILE = ("pinbal: compiling the numerical kernels (numba, cached on disk: once after an install, "
-                 "about 30 s on 2 cores)")
+def _notice_compiles(bodies, controllers, support) -> None:
+    """One line on stderr where numba will compile kernels that its cache lacks, before that long
+    silent wait: which, and how long (``pinbal.kernels``); nothing when all are cached."""
+    from pinbal import kernels
 
-
-def kernels_cached(folders: list[Path]) -> bool:
-    """Whether numba's on-disk cache (index files ``*.nbi``) holds any of pinbal's compiled kernels,
-    in ``folders`` or below them."""
-    return any(next(folder.rglob("*.nbi"), None) is not None for folder in folders if folder.is_dir())
-
-
-def _notice_first_compile() -> None:
-    """The line FIRST_COMPILE on stderr when nothing is compiled yet (a fresh install stays silent
-    for its first half minute otherwise); numba caches next to the modules, or in NUMBA_CACHE_DIR."""
-    import os
-
-    cache_dir = os.environ.get("NUMBA_CACHE_DIR")
-    if not kernels_cached([Path(cache_dir)] if cache_dir else [Path(__file__).parent / "__pycache__"]):
-        click.echo(FIRST_COMPILE, err=True)
+    try:
+        line = kernels.announcement(bodies, controllers, support)
+    except Exception:  # numba's cache internals changed: no notice rather than no command
+        line = None
+    if line:
+        click.echo(line, err=True)
 
 
 @contextlib.contextmanager
@@ -130,7 +125,7 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
                                    friction=friction)
         body = load_body(body_name, foot_scale)
         if not quiet:
-            _notice_first_compile()
+            _notice_compiles([body], [controller], support)
         with LiveLine() as live, threadpool_limits(1):  # BLAS threads only slow the tiny matrices down
             progress = None if quiet else live.line
             run = run_push(body, push, controller, settings, progress, None if quiet else live.status, jobs)
@@ -327,7 +322,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
     except InputError as error:
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
-    _notice_first_compile()
+    _notice_compiles([load_body(body) for body in bodies or BUILT_IN_BODIES], ("ddp", "lqr"), support)
     from pinbal.claims import headline
     from pinbal.reproduce import reproduce as run_reproduction
     from pinbal.results import direction_label
@@ -424,11 +419,11 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
         directions = {"forward": (1,), "backward": (-1,), "both": (-1, 1)}[direction]
         from pinbal.body import load_body
 
-        load_body(body_name, foot_scale)  # a bad body or foot: one line, before any worker starts
+        body = load_body(body_name, foot_scale)  # a bad body or foot: one line, before any worker starts
         run = make_engine(engine, jobs or os.cpu_count() or 1, address)
     except InputError as error:
         _fail(error)
-    _notice_first_compile()
+    _notice_compiles([body], ("ddp",), settings.support)
     for s in write_libraries(body_name, foot_scale, directions, settings, seed, out_dir, run):
         solves = ", ".join(f"{key} {value}" for key, value in s["solves"].items())
         click.echo(f"{s['body']} foot {s['foot']:g} {direction_label(s['direction'])}: "
@@ -492,6 +487,58 @@ def bodies():
 
 def _echo_body_row(name: str, row: dict) -> None:
     click.echo(f"{name:<26} {row['joints']:>6} {row['mass']:>10.2f} {row['height']:>10.2f}  {row['chain']}")
+
+
+@cli.command()
+def warmup():
+    """Compile every numerical kernel once, ahead of the first runs.
+
+    numba compiles the kernels on first use and caches them on disk (beside pinbal's modules, or in
+    NUMBA_CACHE_DIR): without warmup, the first solve, the first with --support contact and the
+    first humanoid each wait while theirs compile (saying so first, with an estimate). This
+    compiles every kernel any command calls: the dynamics, derivatives, box-DDP and contact
+    kernels, for both kinds of chain, planar (the built-in bodies) and non-planar (the humanoids'
+    reductions); the number of joints needs no kernels of its own. A progress bar per
+    kernel group on stderr; then what it compiled, and how long it took. What is cached already is
+    left as it is: a second warmup finds everything cached and says so.
+    """
+    import time
+
+    from tqdm import tqdm
+
+    from pinbal import kernels
+
+    start = time.perf_counter()
+    entries = kernels.every_entry()
+
+    def bar(group, kind, count):
+        return tqdm(total=count, desc=f"{group} ({kernels.KINDS[kind]})", unit="kernel", file=sys.stderr)
+
+    where = os.environ.get("NUMBA_CACHE_DIR") or "the __pycache__ folders beside pinbal's modules"
+    compiled = kernels.warm(entries, bar)
+    for (group, kind), done in _by_group(compiled).items():
+        click.echo(f"compiled {group} for {kernels.KINDS[kind]}: {len(done)} kernel{'s' * (len(done) > 1)}, "
+                   f"{_duration(sum(seconds for _, seconds, _ in done))} ({_duration(sum(cpu for *_, cpu in done))} of CPU)")
+    seconds = time.perf_counter() - start
+    if compiled:
+        click.echo(f"pinbal warmup: compiled {len(compiled)} of {len(entries)} kernels in {_duration(seconds)} "
+                   f"({_duration(sum(cpu for *_, cpu in compiled))} of CPU), cached in {where}")
+    else:
+        click.echo(f"pinbal warmup: all {len(entries)} kernels are cached already, in {where}: nothing to compile "
+                   f"({_duration(seconds)})")
+
+
+def _by_group(compiled):
+    """{(group, kind): [(entry, seconds, CPU seconds)]} of ``pinbal.kernels.warm``, in their order."""
+    groups = {}
+    for done in compiled:
+        groups.setdefault((done[0].group, done[0].kind), []).append(done)
+    return groups
+
+
+def _duration(seconds: float) -> str:
+    """'4.2 s', '3 min 12 s'."""
+    return f"{seconds:.1f} s" if seconds < 60 else f"{int(seconds // 60)} min {seconds % 60:.0f} s"
 
 
 def _raise_terminated(signum, frame):

@@ -40,6 +40,17 @@ def compiled_chain(model: pin.Model) -> tuple | None:
     """The model's arrays for ``aba`` and ``closed_loop_rollout``: (parents, rotations, translations,
     axes, inertias, armature, base acceleration, plane: ``_plane``); None (with a warning for a mismatch) where the
     model is not a tree of revolute joints or the compiled ABA disagrees with Pinocchio's."""
+    chain = chain_arrays(model)
+    if chain is None:
+        return None
+    agrees = checked_once((*chain, np.asarray(model.effortLimit)), "dynamics", CHECK_TOLERANCE,
+                          lambda: largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES))
+    return chain if agrees else None
+
+
+def chain_arrays(model: pin.Model) -> tuple | None:
+    """``compiled_chain``'s arrays unchecked (Pinocchio's and the kernels' ABA not compared, so nothing
+    compiles: ``pinbal.kernels`` types them); None where the model is not a tree of revolute joints."""
     joints = list(model.joints)[1:]
     if not joints or any(joint.shortname() not in REVOLUTE or joint.idx_q != i for i, joint in enumerate(joints)):
         return None
@@ -56,10 +67,7 @@ def compiled_chain(model: pin.Model) -> tuple | None:
              np.array([p.rotation for p in placements]), np.array([p.translation for p in placements]),
              np.array(axes), np.array([inertia.matrix() for inertia in list(model.inertias)[1:]]),
              np.array(model.armature, dtype=float), -np.asarray(model.gravity.vector, dtype=float))
-    chain = (*chain, _plane(*chain))
-    agrees = checked_once((*chain, np.asarray(model.effortLimit)), "dynamics", CHECK_TOLERANCE,
-                          lambda: largest_mismatch(model, chain, np.random.default_rng(0), CHECK_STATES))
-    return chain if agrees else None
+    return (*chain, _plane(*chain))
 
 
 def _plane(parents, rotations, translations, axes, inertias, armature, base) -> tuple[int, ...]:
@@ -102,12 +110,18 @@ def random_states(model: pin.Model, rng: np.random.Generator, states: int):
 
 
 def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, states: int) -> float:
-    """max |a - a_pinocchio| / (1 + |a_pinocchio|) over ``random_states``."""
-    data, worst = model.createData(), 0.0
-    qdd, work = np.empty(model.nq), workspace(model.nq)
+    """max |a - a_pinocchio| / (1 + |a_pinocchio|) over ``random_states``, a the ABA of
+    ``closed_loop_rollout``, the kernel the solves run (so the check compiles none of its own): one
+    step of dt = 1 s from (q, v) under tau, unclipped and without feedback, ends at v+ = v + a, and
+    v+ - v is a to an ulp of v+ (about 1e-15 of 1 + |a| here, far below CHECK_TOLERANCE)."""
+    data, worst, n = model.createData(), 0.0, model.nq
+    xs, us, gains, zero = np.empty((2, 2 * n)), np.empty((1, n)), np.zeros((1, n, 2 * n)), np.zeros((1, 2 * n))
+    unbounded = np.full(n, np.inf)
     for q, v, tau in random_states(model, rng, states):
         reference = np.asarray(pin.aba(model, data, q, v, tau))
-        aba(chain, q, v, tau, work, qdd)
+        closed_loop_rollout(chain, 1.0, np.concatenate((q, v)), tau.reshape(1, n).copy(), gains, zero, zero,
+                            -unbounded, unbounded, xs, us)
+        qdd = xs[1, n:] - v
         worst = max(worst, float(np.max(np.abs(qdd - reference)) / (1.0 + np.max(np.abs(reference)))))
     return worst
 

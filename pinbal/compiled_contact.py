@@ -42,12 +42,17 @@ def compiled_contact(contact) -> tuple | None:
     the compiled rows disagree with ``contact``'s Pinocchio ones (``contact.reference_rows``)."""
     model = contact.body.model
     chain = compiled_chain(model)
-    if chain is None or int(np.sum(chain[0] < 0)) != 1 or chain[0][0] != -1:
+    if chain is None or not on_one_joint(chain):
         return None
     arrays = (chain, complex_chain(chain), np.array(contact.G), np.array(contact.g0))
     agrees = checked_once((*chain, *arrays[2:]), "contact rows", CHECK_TOLERANCE,
                           lambda: largest_mismatch(contact, arrays, np.random.default_rng(0), CHECK_STATES))
     return arrays if agrees else None
+
+
+def on_one_joint(chain: tuple) -> bool:
+    """Whether the chain stands on the foot by one joint, its first (the compiled rows' premise)."""
+    return int(np.sum(chain[0] < 0)) == 1 and chain[0][0] == -1
 
 
 def complex_chain(chain: tuple) -> tuple:

@@ -124,31 +124,6 @@ def test_outputs_follow_the_umask(tmp_path):
         assert path.stat().st_mode & 0o777 == 0o644, path
 
 
-def test_kernels_cached_looks_for_numba_index_files(tmp_path):
-    from pinbal.cli import kernels_cached
-
-    assert not kernels_cached([tmp_path, tmp_path / "absent"])
-    (tmp_path / "pinbal" / "__pycache__").mkdir(parents=True)
-    (tmp_path / "pinbal" / "__pycache__" / "compiled_chain.aba-213.py311.nbc").write_bytes(b"")
-    assert not kernels_cached([tmp_path])  # data without its index
-    (tmp_path / "pinbal" / "__pycache__" / "compiled_chain.aba-213.py311.nbi").write_bytes(b"")
-    assert kernels_cached([tmp_path])
-
-
-@pytest.mark.parametrize("compiled", [False, True])
-def test_a_first_run_says_it_compiles(monkeypatch, compiled):
-    """With numba's cache empty, the command says it compiles before its long silent first solve;
-    with the cache filled, it says nothing."""
-    from click.testing import CliRunner
-
-    import pinbal.cli
-
-    monkeypatch.setattr(pinbal.cli, "kernels_cached", lambda folders: compiled)
-    result = CliRunner().invoke(pinbal.cli.cli, ["lqr", "--body", "one_link", "--push", "1", "--horizon", "0.5"])
-    assert result.exit_code == 0, result.output
-    assert (pinbal.cli.FIRST_COMPILE in result.stderr) is not compiled
-
-
 def test_solve_jobs_below_one_is_one_line_and_status_2():
     result = pinbal("solve", "--push", "5", "--jobs", "0")
     assert result.returncode == 2
