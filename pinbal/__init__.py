@@ -7,12 +7,15 @@ The public API, imported on first use (``import pinbal`` stays fast)::
     body = pinbal.load_body("two_link")                  # or a path to your own URDF
     run = pinbal.run_push(body, 17.5, "ddp")             # optimize, simulate, summarise
     print(run.summary.strategy, run.summary.falls)       # hip False
+    pinbal.save_html(run, "two_link.html")               # its replay, a page that plays offline
 
 - ``load_body``: a built-in body or a URDF path (``pinbal.body``);
 - ``BalanceSettings``: step, horizon, weights, grid, budgets (``pinbal.settings``);
 - ``BalanceProblem``: the optimal control problem of one push (``pinbal.problem``);
 - ``solve_push``: its cheapest balance by continuation (``pinbal.optimize``);
 - ``run_push``: solve (or not, ``"lqr"``), simulate the closed loop, summarise (``pinbal.run``);
+- ``save_html`` and ``show``: a run's replay page, written to a file that plays offline or served
+  on 127.0.0.1 (``pinbal.viz.display``);
 - ``lqr`` and ``simulate``: the modules of the LQR baseline (``lqr.upright_lqr``) and of the
   closed-loop simulation (``simulate.simulate``, ``simulate.falls``);
 - ``__version__``: the installed distribution's version.
@@ -27,6 +30,8 @@ _API = {  # name: the module that defines it
     "BalanceProblem": "pinbal.problem",
     "solve_push": "pinbal.optimize",
     "run_push": "pinbal.run",
+    "save_html": "pinbal.viz.display",
+    "show": "pinbal.viz.display",
 }
 _MODULES = ("lqr", "simulate")
 __all__ = [*_API, *_MODULES, "__version__"]

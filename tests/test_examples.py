@@ -38,10 +38,11 @@ def test_library_policy_balances_a_push_off_its_grid_near_its_optimum():
 
 
 def test_replay_html_writes_a_self_contained_page(tmp_path):
-    out = run_example("replay_html.py", str(tmp_path))
     page = tmp_path / "replay.html"
+    out = run_example("replay_html.py", str(page))
     assert f"hip strategy at +17.5 N s: wrote {page}" in out
     text = page.read_text()
     assert "<script" in text and "meshcat" in text.lower()
     assert not re.search(r"<script[^>]+src=[\"']https?://", text)  # opens offline: no script from the web
-    assert (tmp_path / "trajectory.npz").exists() and (tmp_path / "summary.json").exists()
+    assert "two_link: +17.5 N s, full foot, ddp: balances, hip strategy" in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["replay.html"]  # in memory: nothing else written
