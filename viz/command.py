@@ -7,24 +7,11 @@ import time
 from pathlib import Path
 
 import click
-import meshcat
 
 from pinbal.errors import InputError
-from pinbal.viz.overlay import Page
-from pinbal.viz.replay import Result, link_colours, load_result, prepare_scene, show_replay, side_view
+from pinbal.viz.display import draw
+from pinbal.viz.replay import load_result
 from pinbal.viz.server import meshcat_server, write_static_html
-from pinbal.viz.strobe import show_strobe
-
-
-def show(viewer: meshcat.Visualizer, result: Result, page: Page, speed: float, strobe_dt: float) -> None:
-    """The whole scene: the replay on the left, the strobe views (unless strobe_dt is 0) right of it,
-    the replay zoomed to their height (``pinbal.viz.strobe``); ``page`` collects the overlay's
-    labels and clock."""
-    prepare_scene(viewer)
-    extent = show_replay(viewer, result, page, speed)
-    if strobe_dt > 0:
-        extent = show_strobe(viewer, result, page, strobe_dt, beside=extent)
-    side_view(viewer, extent)
 
 
 @click.command()
@@ -62,11 +49,10 @@ def replay(result: Path, strobe_dt: float, serve: bool, html_path: Path | None, 
         loaded = load_result(result)
         with meshcat_server(port) as server:
             viewer = server.visualizer()
-            page = Page(loaded.title, link_colours(loaded.body))
-            show(viewer, loaded, page, speed, strobe_dt)
-            server.set_overlay(page.html())
+            overlay = draw(viewer, loaded, speed, strobe_dt).html()
+            server.set_overlay(overlay)
             if html_path is not None:
-                click.echo(f"wrote {write_static_html(viewer, html_path, page.html())}")
+                click.echo(f"wrote {write_static_html(viewer, html_path, overlay)}")
             if serve or html_path is None:
                 click.echo(f"replay of {loaded.source} at {server.web_url} (Ctrl-C to stop)")
                 _serve_until_interrupted()
