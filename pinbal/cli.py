@@ -469,11 +469,12 @@ def sagittal(robot, out_path, arms, joints, fill):
 @cli.command()
 def bodies():
     """The built-in bodies and the installed example-robot-data's humanoids, which --body and
-    `pinbal sagittal` reduce (found in the package and described once, then read from the cache)."""
+    `pinbal sagittal` reduce (from the index pinbal ships for the example-robot-data it pins; with
+    another version, found in the package and described once, then read from the cache)."""
     from tqdm import tqdm
 
     from pinbal.body import describe_body, load_body
-    from pinbal.sagittal import describe, humanoids, robot_names, unknown_robot_hint
+    from pinbal.sagittal import describe, humanoids, robot_names, shipped_index, unknown_robot_hint
 
     click.echo(f"{'body':<26} {'joints':>6} {'mass (kg)':>10} {'height (m)':>10}  sagittal chain")
     for name in BUILT_IN_BODIES:
@@ -481,7 +482,9 @@ def bodies():
     if not robot_names():
         click.echo(f"pinbal: no humanoids{unknown_robot_hint('')}", err=True)
         return
-    for name in tqdm(humanoids(), desc="example-robot-data humanoids", unit="model", leave=False):
+    names = humanoids()  # the shipped index's, or found in the package (then a bar: seconds a model)
+    for name in tqdm(names, desc="example-robot-data humanoids", unit="model", leave=False,
+                     disable=shipped_index() is not None):
         _echo_body_row(name, describe(name))
 
 

@@ -116,18 +116,27 @@ def load_robot(name: str):
 def humanoids() -> tuple[str, ...]:
     """The installed example-robot-data's bipeds: the models with a free-flyer root whose tree, at
     neutral, stands on a left and a right foot, each leg with hip, knee and ankle pitch joints (the
-    legs ``reduce_robot`` finds). Only their kinematics is read (no meshes), from the URDF, or
-    through the package's loader for the models it builds in code; cached in ``cache_folder()``."""
+    legs ``reduce_robot`` finds); from the index pinbal ships for the version it pins
+    (``shipped_index``), else found once (``find_humanoids``) and cached in ``cache_folder()``."""
+    shipped = shipped_index()
+    if shipped is not None:
+        return tuple(shipped["humanoids"])
     index = cache_folder() / "humanoids.json"
     with contextlib.suppress(OSError, ValueError):
         return tuple(json.loads(index.read_text()))
-    from example_robot_data.robots_loader import ROBOTS
-
-    names = tuple(name for name, loader in ROBOTS.items() if loader.free_flyer and _stands_on_two_legs(name, loader))
+    names = find_humanoids()
     with contextlib.suppress(OSError):  # an unwritable cache only costs the next call the same second
         index.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(index, lambda tmp: tmp.write_text(json.dumps(names)))
     return names
+
+
+def find_humanoids() -> tuple[str, ...]:
+    """``humanoids`` read from the installed package itself: only the models' kinematics (no
+    meshes), from the URDF, or through the package's loader for the models it builds in code."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    return tuple(name for name, loader in ROBOTS.items() if loader.free_flyer and _stands_on_two_legs(name, loader))
 
 
 def _stands_on_two_legs(name: str, loader) -> bool:
@@ -526,11 +535,23 @@ def cached_urdf(name: str) -> Path:
 
 def describe(name: str) -> dict:
     """``pinbal bodies``' row of a humanoid: joints, mass, height (m, sole to top), and the
-    sagittal chain (``pinbal.body.describe_body`` gives a pinbal body's); cached in
-    ``cache_folder()``, as loading a model's meshes takes seconds."""
+    sagittal chain (``pinbal.body.describe_body`` gives a pinbal body's); from the shipped index
+    (``shipped_index``), else described once (``describe_robot``) and cached in ``cache_folder()``."""
+    shipped = shipped_index()
+    if shipped is not None and name in shipped["rows"]:
+        return shipped["rows"][name]
     row_file = cache_folder() / f"{name}.row.json"
     with contextlib.suppress(OSError, ValueError):
         return json.loads(row_file.read_text())
+    row = describe_robot(name)
+    with contextlib.suppress(OSError):
+        row_file.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(row_file, lambda tmp: tmp.write_text(json.dumps(row)))
+    return row
+
+
+def describe_robot(name: str) -> dict:
+    """``describe``'s row from the model itself: loaded with its meshes (which take seconds) and reduced."""
     robot = load_robot(name)
     model = robot.model
     try:
@@ -546,9 +567,44 @@ def describe(name: str) -> dict:
         height = float(top - reduction.sole[2])
     except InputError as error:
         chain, height = f"not reducible: {error}", float("nan")
-    row = {"joints": model.nv - 6 if model.joints[1].shortname() == "JointModelFreeFlyer" else model.nv,
-           "mass": float(sum(i.mass for i in model.inertias)), "height": height, "chain": chain}
-    with contextlib.suppress(OSError):
-        row_file.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(row_file, lambda tmp: tmp.write_text(json.dumps(row)))
-    return row
+    return {"joints": model.nv - 6 if model.joints[1].shortname() == "JointModelFreeFlyer" else model.nv,
+            "mass": float(sum(i.mass for i in model.inertias)), "height": height, "chain": chain}
+
+
+SHIPPED_INDEX = Path(__file__).with_name("humanoids.json")  # made by ``python -m pinbal.sagittal``
+
+
+def index_key() -> dict:
+    """What an index of humanoids depends on: the installed example-robot-data's version and its
+    loaders' (None where absent), and the reduction's."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def installed(package: str) -> str | None:
+        with contextlib.suppress(PackageNotFoundError):
+            return version(package)
+        return None
+
+    packages = ("example-robot-data", "example-robot-data-loaders")
+    return {**{package: installed(package) for package in packages}, "reduction": REDUCTION_VERSION}
+
+
+def humanoid_index() -> dict:
+    """The index of the installed package's humanoids, found and described afresh: ``index_key``,
+    the ``humanoids`` and each one's ``describe`` row."""
+    names = find_humanoids()
+    return {**index_key(), "humanoids": list(names), "rows": {name: describe_robot(name) for name in names}}
+
+
+def shipped_index() -> dict | None:
+    """``SHIPPED_INDEX`` where it was made for the installed example-robot-data and this reduction
+    (the versions pinbal pins), else None."""
+    with contextlib.suppress(OSError, ValueError):
+        index = json.loads(SHIPPED_INDEX.read_text(encoding="utf-8"))
+        if {key: index.get(key) for key in index_key()} == index_key():
+            return index
+    return None
+
+
+if __name__ == "__main__":  # python -m pinbal.sagittal: write SHIPPED_INDEX from the installed package
+    atomic_write(SHIPPED_INDEX, lambda tmp: tmp.write_text(json.dumps(humanoid_index(), indent=1) + "\n"))
+    print(f"wrote {SHIPPED_INDEX}")

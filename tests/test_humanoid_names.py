@@ -1,9 +1,12 @@
 """Body names after a plain install: the humanoids found in the installed example-robot-data,
 and a name pinbal cannot resolve answered in one line (status 2), with the loaders or without."""
 import json
+import math
+import os
 import subprocess
 import sys
 
+from pinbal import sagittal
 from pinbal.sagittal import humanoids, robot_names
 
 WITHOUT_LOADERS = "import sys; sys.modules['example_robot_data'] = None; from pinbal.cli import main; main()"
@@ -17,15 +20,54 @@ def pinbal_without_loaders(*args, env=None):
 
 
 def test_the_humanoids_are_the_installed_packages_bipeds(tmp_path, monkeypatch):
+    """Found in the installed package (the shipped index set aside), then read from the cache."""
     from example_robot_data.robots_loader import ROBOTS
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(sagittal, "shipped_index", lambda: None)
     found = humanoids()
     assert {"human", "talos", "g1", "icub", "romeo"} <= set(found)  # human: a model its loader builds in code
     assert not {"solo12", "anymal", "go2", "hyq", "panda", "ur5"} & set(found)  # quadrupeds and arms
     assert set(found) <= set(ROBOTS)
     assert json.loads(next(tmp_path.glob("pinbal/*/humanoids.json")).read_text()) == list(found)
     assert humanoids() == found  # the second call reads the cache
+
+
+def same_rows(a: dict, b: dict) -> bool:
+    """Rows equal, a height of nan (not reducible) equal to nan."""
+    return a.keys() == b.keys() and all(
+        a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in a)
+
+
+def test_the_shipped_index_is_what_the_installed_package_gives():
+    """pinbal/humanoids.json, made for the pinned example-robot-data, equals the index found and
+    described afresh from the installed package (python -m pinbal.sagittal remakes it)."""
+    shipped = sagittal.shipped_index()
+    assert shipped is not None, "the shipped index is not for the installed example-robot-data"
+    fresh = sagittal.humanoid_index()
+    assert shipped["humanoids"] == fresh["humanoids"] and shipped["rows"].keys() == fresh["rows"].keys()
+    assert all(same_rows(shipped["rows"][name], fresh["rows"][name]) for name in fresh["rows"])
+
+
+def test_an_index_of_another_version_is_not_used(monkeypatch):
+    monkeypatch.setattr(sagittal, "index_key", lambda: {"example-robot-data": "4.3.0",
+                                                       "example-robot-data-loaders": None, "reduction": 1})
+    assert sagittal.shipped_index() is None
+
+
+def test_bodies_from_a_cold_cache_reads_the_shipped_index_and_loads_no_model(tmp_path):
+    """An empty cache: the rows are the shipped ones, and nothing is reduced or cached."""
+    environment = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}
+    code = ("import sys, pinbal.sagittal as s; s.load_robot = None; s.find_humanoids = None; "
+            "from pinbal.cli import main; main()")
+    result = subprocess.run([sys.executable, "-c", code, "bodies"], capture_output=True, text=True, timeout=120,
+                            env=environment)
+    assert result.returncode == 0, result.stderr
+    rows = {line.split()[0]: line for line in result.stdout.splitlines()[1:]}
+    shipped = sagittal.shipped_index()
+    assert list(rows)[3:] == shipped["humanoids"]
+    assert f"{shipped['rows']['human']['mass']:>10.2f}" in rows["human"]
+    assert not any(tmp_path.rglob("*"))
 
 
 def test_a_typo_of_a_built_in_body_is_one_line_with_the_nearest_name():
