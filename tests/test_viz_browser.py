@@ -199,3 +199,31 @@ def test_the_page_uses_its_width(tmp_path):
     times = [labels[f"{0.25 * k:.2f} s"] for k in range(17)]
     assert all(0 < left < 1280 and 0 < top < 720 for left, top in times), times
     assert all(abs(a[0] - b[0]) > 40 or abs(a[1] - b[1]) > 12 for i, a in enumerate(times) for b in times[i + 1:]), times
+
+
+@pytest.fixture(scope="module")
+def run_in_memory():
+    import pinbal
+
+    return pinbal.run_push(pinbal.load_body("two_link"), 15.0, "lqr")
+
+
+def test_save_html_of_a_run_in_memory_draws_its_title_clock_and_body(run_in_memory, tmp_path):
+    import pinbal
+
+    page = pinbal.save_html(run_in_memory, tmp_path / "memory.html")
+    early, late = (rendered_dom(page.as_uri(), tmp_path / f"profile{ms}", ms) for ms in (600, 2400))
+    assert element_text(late, "pinbal-title") == "two_link: +15 N s, full foot, lqr: balances, ankle strategy"
+    assert 0.0 < readout_seconds(early) < readout_seconds(late)
+    assert_drawn(screenshot(page.as_uri(), tmp_path / "memory.png", tmp_path / "profile"), ("leg", "torso", "arrow"))
+
+
+def test_show_serves_a_run_in_memory_that_chromium_draws(run_in_memory, tmp_path):
+    import pinbal
+
+    with pinbal.show(run_in_memory, strobe=0) as replay:
+        dom = rendered_dom(replay.url, tmp_path / "profile-dom", 2000)
+        png = screenshot(replay.url, tmp_path / "shown.png", tmp_path / "profile")
+    assert element_text(dom, "pinbal-title") == "two_link: +15 N s, full foot, lqr: balances, ankle strategy"
+    assert readout_seconds(dom) > 0.0
+    assert_drawn(png, ("leg", "torso"))  # no strobe: the arrow, shown for the first 0.5 s, is gone by then
