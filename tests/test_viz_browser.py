@@ -72,6 +72,14 @@ def readout_seconds(dom: str) -> float:
     return float(found.group(1))
 
 
+def assert_clock_moves(early: str, late: str, span: float) -> None:
+    """The readouts of two loads, after less and more virtual time, lie in [0, span] and differ: the
+    replay plays. (Their order is not checked: on a loaded machine the page may take long enough to
+    start that the looping clock wraps before the shorter budget ends.)"""
+    readouts = readout_seconds(early), readout_seconds(late)
+    assert all(0.0 <= t <= span for t in readouts) and readouts[0] != readouts[1], readouts
+
+
 def placed_labels(dom: str) -> dict[str, tuple[float, float]]:
     """The overlay's labels (text: left, top in px) as its script placed them over the scene."""
     pattern = r'<div class="pinbal-label (\w+)" style="left: ([\d.-]+)px; top: ([\d.-]+)px;[^"]*">([^<]*)<'
@@ -125,7 +133,7 @@ def test_static_page_shows_a_title_a_moving_time_readout_a_legend_and_labels(tmp
     for dom in (early, late):
         assert element_text(dom, "pinbal-title") == "four_link: +12.5 N s, full foot, ddp"
         assert re.search(r'id="pinbal-play"[^>]*>(play|pause)<', dom) and 'id="pinbal-scrub"' in dom
-    assert 0.0 < readout_seconds(early) < readout_seconds(late) <= 4.0  # the replay plays: its clock moves
+    assert_clock_moves(early, late, 4.0)
     legend = re.findall(r'<li><span style="background:\s*([^"]+)"></span>(\w+)</li>', late)
     # four_link.urdf's links and their materials' rgba: foot_black, leg_blue (calf, thigh), torso_orange,
     # arm_green; the thigh, whose leg_blue the calf already shows, in LINK_PALETTE's brown
@@ -214,7 +222,7 @@ def test_save_html_of_a_run_in_memory_draws_its_title_clock_and_body(run_in_memo
     page = pinbal.save_html(run_in_memory, tmp_path / "memory.html")
     early, late = (rendered_dom(page.as_uri(), tmp_path / f"profile{ms}", ms) for ms in (600, 2400))
     assert element_text(late, "pinbal-title") == "two_link: +15 N s, full foot, lqr: balances, ankle strategy"
-    assert 0.0 < readout_seconds(early) < readout_seconds(late)
+    assert_clock_moves(early, late, 4.0)
     assert_drawn(screenshot(page.as_uri(), tmp_path / "memory.png", tmp_path / "profile"), ("leg", "torso", "arrow"))
 
 
