@@ -50,7 +50,7 @@ every solution is the same as alone.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Iterator
 
 import numpy as np
@@ -60,8 +60,8 @@ from pinbal.problem import BalanceProblem
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.simulate import falls
 from pinbal.solve_pool import SolvePool, solve_pool
-from pinbal.solvers.augmented_lagrangian import PENALTY_START, solve_constrained, solve_constrained_batch, violation
-from pinbal.solvers.boxddp import Guess, Solution
+from pinbal.solvers.augmented_lagrangian import solve_constrained, solve_constrained_batch, violation
+from pinbal.solvers.boxddp import Callback, Guess, Solution
 
 PULSE_SECONDS = 0.1
 MAX_HALVINGS = 3
@@ -190,7 +190,7 @@ def pulse_seeds(problem: BalanceProblem) -> dict[str, Guess]:
 
 def warm_solve(
     problem: BalanceProblem, guess: Guess, start: Solution | None, iterations: int,
-    callback: Callable[[int, float], None] | None = None,
+    callback: Callback | None = None,
 ) -> Solution:
     """The constrained solve from ``guess``, with the multipliers and penalty of ``start`` (a
     neighbour's or an earlier solve's solution) when it has them; ``callback(iteration, cost)``
@@ -201,7 +201,8 @@ def warm_solve(
 
 def warm_solves(
     problem: BalanceProblem, guesses: list[Guess], starts: list[Solution | None], iterations: int,
-    callbacks: list | None = None, penalties: list[float | None] | None = None, pool: SolvePool | None = None,
+    callbacks: list[Callback | None] | None = None, penalties: list[float | None] | None = None,
+    pool: SolvePool | None = None,
 ) -> list[Solution]:
     """``warm_solve`` of every guess with its start and callback, solved together
     (``solve_constrained_batch``), or shared with the workers of ``pool``: each the same solution
@@ -209,8 +210,7 @@ def warm_solves(
     has no multipliers."""
     warm = [getattr(start, "multipliers", None) is not None for start in starts]
     multipliers = [start.multipliers if w else None for start, w in zip(starts, warm)]
-    penalties = [start.penalty if w else (PENALTY_START if penalty is None else penalty)
-                 for start, w, penalty in zip(starts, warm, penalties or [None] * len(guesses))]
+    penalties = [start.penalty if w else penalty for start, w, penalty in zip(starts, warm, penalties or [None] * len(guesses))]
     callbacks = callbacks or [None] * len(guesses)
     if pool is not None and len(guesses) > 1:
         return pool.solves(problem, guesses, multipliers, penalties, iterations, callbacks)
@@ -218,11 +218,45 @@ def warm_solves(
                                    max_iterations=iterations, callbacks=callbacks)
 
 
-Watch = Callable[[str], Callable[[int, float], None]]  # a solve's name -> the callback of its DDP iterations
+@dataclass(frozen=True)
+class Watch(Callback):
+    """The live status line of a rung's solves and, named (``solving``), the solver's callback of
+    one of them: its rung, its name, the iteration and cost, the time since ``started``."""
+
+    status: Callable[[str], None]
+    label: str
+    started: float
+    name: str = ""
+
+    def solving(self, name: str) -> Watch:
+        """The callback of the solve ``name``."""
+        return replace(self, name=name)
+
+    def __call__(self, iteration: int, cost: float) -> None:
+        """The status line after an accepted DDP iteration."""
+        self.status(f"{self.label}: {self.name}, iteration {iteration}, cost {cost:.4f}, "
+                    f"{time.perf_counter() - self.started:.1f} s")
 
 
-def _watched(watch: Watch | None, name: str) -> Callable[[int, float], None] | None:
-    return None if watch is None else watch(name)
+@dataclass(frozen=True)
+class Report:
+    """What a ladder reports, one object handed down to its solves (as Crocoddyl's callbacks):
+    ``line(text)`` gets a permanent line as each rung starts and ends, ``status(text)`` the live
+    status line at every DDP iteration (``Watch``); None: not reported."""
+
+    line: Callable[[str], None] | None = None
+    status: Callable[[str], None] | None = None
+
+    def watch(self, label: str, started: float) -> Watch | None:
+        """The live line of one rung's solves (None without ``status``)."""
+        return None if self.status is None else Watch(self.status, label, started)
+
+
+SILENT = Report()
+
+
+def _watched(watch: Watch | None, name: str) -> Watch | None:
+    return None if watch is None else watch.solving(name)
 
 
 NEIGHBOUR_GUESSES = {"continuation": policy_guess, "neighbour states": states_guess}
@@ -324,18 +358,6 @@ def ladder(push: float, step: float = DEFAULT.grid_step) -> list[float]:
     return rungs
 
 
-def _rung_watch(live: Callable[[str], None] | None, label: str, started: float) -> Watch | None:
-    """The live line of one rung's solves: the rung, the solve, its iteration and cost, the time."""
-    if live is None:
-        return None
-
-    def watch(name: str) -> Callable[[int, float], None]:
-        def iteration(count: int, cost: float) -> None:
-            live(f"{label}: {name}, iteration {count}, cost {cost:.4f}, {time.perf_counter() - started:.1f} s")
-        return iteration
-    return watch
-
-
 def _search_line(limit_passed: bool, again: bool, neighbour: bool) -> str:
     """The progress line of a rung's search: the cheap one beyond the limit, or the guesses screened
     (the neighbour's only on a push attempted ``again``, whose LQR screens ``best_of`` kept)."""
@@ -357,8 +379,8 @@ def _verdict(rung: float, solution: Solution, seed: str, count: int, ranked: tup
 
 
 def ladder_solutions(
-    body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
-    live: Callable[[str], None] | None = None, pool: SolvePool | None = None, polished: set[float] | None = None,
+    body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, report: Report = SILENT,
+    pool: SolvePool | None = None, polished: set[float] | None = None,
 ) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
     """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
     accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
@@ -373,10 +395,9 @@ def ladder_solutions(
     changes a plan's cost, never whether it falls or keeps the bounds, so the ladder's path, and
     the plans of the polished rungs, are the same either way. A push solved again after a halving
     reuses its screens and refines that do not depend on the neighbour (``best_of``'s memo: the
-    same plans, fewer solves). ``progress`` gets
-    a line as each rung starts and ends; ``live`` a status line at every DDP iteration (rewritten
-    in place by ``pinbal solve``); ``pool`` shares the rungs' screens and refines
-    (``pinbal.solve_pool``: the same plans)."""
+    same plans, fewer solves). ``report.line`` gets a line as each rung starts and ends;
+    ``report.status`` a status line at every DDP iteration (rewritten in place by ``pinbal
+    solve``); ``pool`` shares the rungs' screens and refines (``pinbal.solve_pool``: the same plans)."""
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
     pending = list(rungs)
     halvings, limit_passed, grid, memos = 0, False, set(rungs), {}  # memos: best_of's, by push
@@ -386,10 +407,10 @@ def ladder_solutions(
         problem = BalanceProblem(body, rung, settings)
         can_halve = previous is not None and not (previous_falls or limit_passed) and halvings < MAX_HALVINGS
         label = f"{rung:+.3f} N s (rung {done + 1}/{done + len(pending) + 1}"
-        if progress is not None:
-            progress(f"{label}, {time.perf_counter() - started:.1f} s): "
-                     f"{_search_line(limit_passed, rung in memos, previous is not None)}")
-        watch = _rung_watch(live, label + ")", started)
+        if report.line is not None:
+            report.line(f"{label}, {time.perf_counter() - started:.1f} s): "
+                        f"{_search_line(limit_passed, rung in memos, previous is not None)}")
+        watch = report.watch(label + ")", started)
         if limit_passed:
             seed, found, count = beyond_limit(problem, previous, watch, pool)
             solution = found
@@ -404,8 +425,8 @@ def ladder_solutions(
         ranked = rank(problem, solution)  # a non-finite trajectory falls
         solution_falls, infeasible, _ = ranked
         halve_to = 0.5 * (previous_push + rung) if solution_falls and can_halve else None
-        if progress is not None:
-            progress(_verdict(rung, solution, seed, count, ranked, halve_to))
+        if report.line is not None:
+            report.line(_verdict(rung, solution, seed, count, ranked, halve_to))
         if halve_to is not None:
             halvings += 1
             pending[:0] = [halve_to, rung]
@@ -422,12 +443,12 @@ def solve_push(
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
     (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``;
-    ``progress`` and ``live`` as there), on ``jobs`` processes (``pinbal.solve_pool``: the same
+    ``progress`` and ``live`` its ``Report``'s line and status), on ``jobs`` processes (``pinbal.solve_pool``: the same
     plan as on one). Only the last rung's plan is polished (``shift_polish``): the rungs below
     it pass on their unpolished plans anyway, so the plan is the one of a ladder that polishes
     every rung (``pinbal.library``'s, whose every rung is a library trajectory)."""
     rungs = ladder(push, settings.grid_step)
     with solve_pool(body, jobs) as pool:
-        accepted = list(ladder_solutions(body, rungs, settings, progress, live, pool, polished={rungs[-1]}))
+        accepted = list(ladder_solutions(body, rungs, settings, Report(progress, live), pool, polished={rungs[-1]}))
     _rung, problem, solution, seed, _solves = accepted[-1]
     return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))

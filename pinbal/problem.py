@@ -29,11 +29,14 @@ from pinbal.dynamics import Dynamics
 from pinbal.lqr import upright_lqr
 from pinbal.perturbation import pushed_state
 from pinbal.settings import DEFAULT, BalanceSettings
+from pinbal.solvers.augmented_lagrangian import ConstrainedProblem
 from pinbal.solvers.boxddp import Derivatives
 
 
-class BalanceProblem:
-    """Implements pinbal.solvers.boxddp.Problem, with constraints, for a pushed body."""
+class BalanceProblem(ConstrainedProblem):
+    """The solvers' problem (``pinbal.solvers.augmented_lagrangian.ConstrainedProblem``) of a pushed
+    body, with its hooks: the rollouts compiled, the contact's control constraints, the batched
+    cost, derivatives and constraints."""
 
     def __init__(self, body: Body, push: float, settings: BalanceSettings = DEFAULT,
                  start: np.ndarray | None = None):
@@ -54,13 +57,6 @@ class BalanceProblem:
         self.contact = Contact(body, settings.friction) if settings.support == "contact" else None
         self.u_lower = -body.tau_limit if self.contact is None else self.contact.u_lower
         self.u_upper = body.tau_limit if self.contact is None else self.contact.u_upper
-        if self.contact is not None:  # C(x) u <= d(x) at one state: the solver's forward pass projects onto it
-            self.control_constraint = self.contact.constraint
-            if self.contact.compiled is not None:  # and its rollouts projected in compiled calls
-                self.closed_loop_rollout = self._compiled_contact_rollout
-        elif self.dynamics.compiled:  # the solver's rollouts in one compiled call (pinbal.compiled_chain)
-            self.closed_loop_rollout = self._compiled_rollout
-        self.steps = self.dynamics.steps  # the gaps of a multiple-shooting start, all knots in one call
         self.q_lower = body.q_lower + settings.limit_margin
         self.q_upper = body.q_upper - settings.limit_margin
 
@@ -68,13 +64,29 @@ class BalanceProblem:
         """x+ = f(x, u), the plan's model (``pinbal.dynamics``)."""
         return self.dynamics.step(x, u)
 
-    def _compiled_rollout(self, u_ff, K, xs_ref, offsets):
-        """pinbal.solvers.boxddp's closed-loop rollout hook, with the control box."""
-        return self.dynamics.rollout(self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
+    def control_constraint(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """C(x) u <= d(x) of the contact at one state (the solver's forward pass projects onto it);
+        None on the box support."""
+        return None if self.contact is None else self.contact.constraint(x)
 
-    def _compiled_contact_rollout(self, u_ff, K, xs_ref, offsets):
-        """The closed-loop rollout hook with the controls projected onto the contact (``pinbal.compiled_contact``)."""
+    def closed_loop_rollout(self, u_ff, K, xs_ref, offsets):
+        """The solver's closed-loop rollout in one compiled call (``pinbal.compiled_chain``; on the
+        contact support projected onto it, ``pinbal.compiled_contact``), where the compiled kernels
+        agree with Pinocchio's; else the solver's own loop. K, xs_ref None: no feedback; offsets None: zero."""
+        compiled = self.dynamics.compiled if self.contact is None else self.contact.compiled is not None
+        if not compiled:
+            return super().closed_loop_rollout(u_ff, K, xs_ref, offsets)
+        count, nu, nx = len(u_ff), u_ff.shape[1], len(self.x0)
+        if K is None:
+            K, xs_ref = np.zeros((count, nu, nx)), np.zeros((count, nx))
+        offsets = np.zeros((count, nx)) if offsets is None else offsets
+        if self.contact is None:
+            return self.dynamics.rollout(self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
         return rollout(self.contact.compiled, self.dt, self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
+
+    def steps(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        """The gaps' hook: f(x_i, u_i) at every knot in one call (``pinbal.dynamics.Dynamics.steps``)."""
+        return self.dynamics.steps(xs, us)
 
     def terminal_cost(self, x: np.ndarray) -> float:
         """The LQR value x'Px."""
@@ -137,8 +149,13 @@ class BalanceProblem:
         cx[:n, :n], cx[n:, :n] = np.eye(n), -np.eye(n)
         return np.broadcast_to(cx, xs.shape[:-1] + (2 * n, 2 * n)), None
 
-    batch_constraints = constraints  # the solver's batched hooks (pinbal.solvers.augmented_lagrangian)
-    batch_constraint_jacobians = constraint_jacobians
+    def batch_constraints(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        """``constraints`` of stacked trajectories (the solver's batched hook)."""
+        return self.constraints(xs, us)
+
+    def batch_constraint_jacobians(self, xs: np.ndarray, us: np.ndarray):
+        """``constraint_jacobians`` of stacked trajectories (the solver's batched hook)."""
+        return self.constraint_jacobians(xs, us)
 
 
 @njit(cache=True)

@@ -37,7 +37,7 @@ import time
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Callable, Iterator
+from typing import Iterator
 
 import numpy as np
 
@@ -47,7 +47,7 @@ from pinbal.errors import PinbalError
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BalanceSettings
 from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained
-from pinbal.solvers.boxddp import Guess
+from pinbal.solvers.boxddp import Callback, Guess
 
 SHARE_AFTER = 0.05  # s: a batch is shared from the member at which it has taken longer (module docstring)
 _WORKER: dict = {}  # a worker's body and its last problem
@@ -60,7 +60,7 @@ def _adopt(body: Body) -> None:
     _WORKER["body"] = body
 
 
-def _solve_member(push: float, settings: BalanceSettings, x0: np.ndarray, guess: Guess, multipliers, penalty: float,
+def _solve_member(push: float, settings: BalanceSettings, x0: np.ndarray, guess: Guess, multipliers, penalty: float | None,
                   iterations: int) -> ConstrainedSolution:
     """One member in a worker, its problem rebuilt (and kept for the rung's next members)."""
     problem = _WORKER.get("problem")
@@ -77,8 +77,8 @@ class SolvePool:
     def __init__(self, body: Body, workers: int):
         self.body, self.workers, self._pool, self.sharing = body, workers, None, False
 
-    def solves(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float],
-               iterations: int, callbacks: list[Callable | None]) -> list[ConstrainedSolution]:
+    def solves(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float | None],
+               iterations: int, callbacks: list[Callback | None]) -> list[ConstrainedSolution]:
         """``solve_constrained`` of every member b (guesses[b], multipliers[b], penalties[b],
         callbacks[b]; the workers' members without their callbacks), in order: in this process,
         one after another, until a batch has taken SHARE_AFTER; that batch's remaining members and
@@ -101,8 +101,8 @@ class SolvePool:
         self.sharing = time.perf_counter() - started > SHARE_AFTER
         return results
 
-    def _shared(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float],
-                iterations: int, callbacks: list[Callable | None]) -> list[ConstrainedSolution]:
+    def _shared(self, problem: BalanceProblem, guesses: list[Guess], multipliers: list, penalties: list[float | None],
+                iterations: int, callbacks: list[Callback | None]) -> list[ConstrainedSolution]:
         """The batch's members taken one at a time by this process and the workers (module docstring)."""
         if self._pool is None:
             self._pool = ProcessPoolExecutor(self.workers, multiprocessing.get_context("fork"), initializer=_adopt,

@@ -33,26 +33,26 @@ alpha, with the expected reduction of Crocoddyl's FDDP (dx^_i = x^_i - x_i of th
 
 exact for a full step on the quadratic model (dV(1) is minus the constant of V_0; for alpha < 1
 it is a heuristic that can be far off when the gaps are large). A step is
-accepted when the actual reduction is at least ACCEPT_RATIO of dV(alpha); while gaps are open,
+accepted when the actual reduction is at least ``accept_ratio`` of dV(alpha); while gaps are open,
 closing them may cost, and a step expected to raise the cost (dV < tolerance) is accepted when
-the actual rise is at most ASCENT_RATIO times the expected one (or below the tolerance). Stop,
+the actual rise is at most ``ascent_ratio`` times the expected one (or below the tolerance). Stop,
 converged, when the trajectory has no gaps and the expected reduction of a full step falls below
 the tolerance.
 
 General linear control constraints C_i(x_i) u_i <= d_i(x_i), declared by the problem (its
 derivatives' ``control_constraints``: C_i, d_i and the state derivative Cx_i of C_i u_i - d_i; and
-``control_constraint(x)`` -> (C, d) at one state), take the backward pass knot by knot through
+``Problem.control_constraint(x)`` -> (C, d) at one state), take the backward pass knot by knot through
 proxsuite's QP with general inequalities (``_backward_general``), and the forward pass projects
 each trial control onto them and the box (the same QP: the constrained analogue of the clip;
 rejecting trials that break them instead would refuse every step along an active constraint that
 is nonlinear in x, whose linearisation the trial breaks at second order).
 
-A problem may supply the rollout compiled: ``closed_loop_rollout(u_ff, K, xs_ref, offsets)`` ->
-(xs, us), from x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)) to the box (and, for a problem with
-general control constraints, projected onto them as ``_feasible`` does) and x_{i+1} = f(x_i, u_i) -
-offsets_i (all arguments arrays); the rollouts and trials then take one call instead of a step()
-call per knot. Likewise ``steps(xs, us)`` -> f(x_i, u_i) (N, nx) at every knot xs[:N], us: the
-gaps of a multiple-shooting start in one call instead of a step() call per knot.
+The contract with a problem is ``Problem``: its data (x0, horizon, the box), the three methods every
+problem defines (``step``, ``cost``, ``derivatives``), and the hooks with defaults a problem may
+override: ``control_constraint`` (default: none), ``closed_loop_rollout`` (default: knot by knot
+through ``step``; a problem may run it compiled, one call for a rollout) and ``steps`` (default: a
+``step`` call per knot). The solver uses nothing else of a problem. Its constants are
+``BoxDDPSettings``; ``callback(iteration, cost)`` (a ``Callback``) observes the accepted iterations.
 
 The solve is a coroutine (``iterate``): it yields its requests of derivatives and trial rollouts
 and receives their answers, so that ``pinbal.solvers.batch.lockstep`` can advance independent
@@ -69,7 +69,6 @@ A trial step whose states, controls or cost are not finite is never accepted.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 from numba import njit
@@ -89,10 +88,21 @@ from pinbal.solvers.qp import (
     solve_general_qp,
 )
 
-ACCEPT_RATIO = 0.1
-ASCENT_RATIO = 2.0  # while gaps are open: accepted rise of the cost over an expected rise
-STEP_SIZES = tuple(0.5**i for i in range(11))
-MU_MIN, MU_MAX, MU_FACTOR = 1e-9, 1e10, 10.0
+
+@dataclass(frozen=True)
+class BoxDDPSettings:
+    """The line search's and the regularisation's constants (module docstring); a solve's iteration
+    limit and tolerance are its arguments."""
+
+    accept_ratio: float = 0.1  # accepted: actual reduction >= accept_ratio dV(alpha)
+    ascent_ratio: float = 2.0  # while gaps are open: accepted rise of the cost over an expected rise
+    step_sizes: tuple[float, ...] = tuple(0.5**i for i in range(11))  # the line search's alphas, in order
+    mu_min: float = 1e-9  # the regularisation mu of Quu + mu I: its start and floor,
+    mu_max: float = 1e10  # its ceiling (beyond: the solve stops),
+    mu_factor: float = 10.0  # its factor up after a failure, down after an accepted step
+
+
+DEFAULTS = BoxDDPSettings()
 
 
 @dataclass(frozen=True)
@@ -112,8 +122,10 @@ class Derivatives:
     control_constraints: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # C (N, m, nu), d (N, m), Cx (N, m, nx)
 
 
-class Problem(Protocol):
-    """What box-DDP needs of an optimal control problem."""
+class Problem:
+    """Everything box-DDP uses of an optimal control problem: x0 (nx,), the horizon N, the box
+    u_lower <= u <= u_upper (nu,), the three methods every problem defines, and the hooks whose
+    defaults a problem may override (module docstring)."""
 
     x0: np.ndarray
     horizon: int
@@ -122,12 +134,51 @@ class Problem(Protocol):
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """x_{i+1} = f(x_i, u_i), the discrete dynamics."""
+        raise NotImplementedError
 
     def cost(self, xs: np.ndarray, us: np.ndarray) -> float:
         """J = sum_i l(x_i, u_i) + l_N(x_N) of the trajectory xs (N+1, nx), us (N, nu)."""
+        raise NotImplementedError
 
     def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
         """f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux at every knot, and the terminal cost's l_x, l_xx."""
+        raise NotImplementedError
+
+    def control_constraint(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """(C, d) of the general control constraints C u <= d at the state x (any x, finite or
+        not), or None: none (the default). A problem with them linearises them in its derivatives
+        too (``Derivatives.control_constraints``)."""
+        return None
+
+    def closed_loop_rollout(self, u_ff: np.ndarray, K: np.ndarray | None, xs_ref: np.ndarray | None,
+                            offsets: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(xs, us) from x_0 = x0: u_i = clip(u_ff_i + K_i (x_i - xs_ref_i)) to the box (K, xs_ref
+        None: no feedback), projected onto the general control constraints (``_feasible``), and
+        x_{i+1} = f(x_i, u_i) - offsets_i (None: zero). By default knot by knot through ``step``."""
+        xs = np.empty((len(u_ff) + 1, len(self.x0)))
+        us = np.empty_like(u_ff, dtype=float)
+        xs[0] = self.x0
+        lower, upper, step = self.u_lower, self.u_upper, self.step
+        for i, u in enumerate(u_ff):
+            _clip_into(u if K is None else u + K[i] @ (xs[i] - xs_ref[i]), lower, upper, us[i])
+            us[i] = _feasible(self, xs[i], us[i])
+            x_next = step(xs[i], us[i])
+            xs[i + 1] = x_next if offsets is None else x_next - offsets[i]
+        return xs, us
+
+    def steps(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        """f(x_i, u_i) (N, nx) at every knot xs[:N], us (the gaps of a multiple-shooting start). By
+        default a ``step`` call per knot."""
+        return np.array([self.step(x, u) for x, u in zip(xs, us)])
+
+
+class Callback:
+    """Observes a solve, as Crocoddyl's callbacks (``setCallbacks``): called after every accepted
+    iteration with its number and cost. This one reports nothing; any callable (iteration, cost)
+    serves as one."""
+
+    def __call__(self, iteration: int, cost: float) -> None:
+        """After accepted iteration ``iteration``, at cost ``cost``."""
 
 
 @dataclass
@@ -162,32 +213,7 @@ class Guess:
 
 def rollout(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray]:
     """Simulate the guess from x0, controls clipped to the box."""
-    return _closed_loop(problem, guess.us[: problem.horizon], guess.K, guess.xs, None)
-
-
-def _closed_loop(problem: Problem, u_ff, K, xs_ref, offsets):
-    """From x^_0 = x0: u^_i = clip(u_ff_i + K_i (x^_i - xs_ref_i)) (no feedback for K None), projected
-    onto the general control constraints if any, x^_{i+1} = f(x^_i, u^_i) - offsets_i (None: zero).
-    The problem's compiled ``closed_loop_rollout`` where it supplies one (module docstring)."""
-    compiled = getattr(problem, "closed_loop_rollout", None)
-    constraint = getattr(problem, "control_constraint", None)
-    if compiled is not None:
-        nu, nx = u_ff.shape[1], len(problem.x0)
-        zero_gains = K is None
-        return compiled(u_ff, np.zeros((len(u_ff), nu, nx)) if zero_gains else K,
-                        np.zeros((len(u_ff), nx)) if zero_gains else xs_ref,
-                        np.zeros((len(u_ff), nx)) if offsets is None else offsets)
-    xs = np.empty((len(u_ff) + 1, len(problem.x0)))
-    us = np.empty_like(u_ff, dtype=float)
-    xs[0] = problem.x0
-    lower, upper, step = problem.u_lower, problem.u_upper, problem.step
-    for i, u in enumerate(u_ff):
-        _clip_into(u if K is None else u + K[i] @ (xs[i] - xs_ref[i]), lower, upper, us[i])
-        if constraint is not None:
-            us[i] = _feasible(problem, constraint, xs[i], us[i])
-        x_next = step(xs[i], us[i])
-        xs[i + 1] = x_next if offsets is None else x_next - offsets[i]
-    return xs, us
+    return problem.closed_loop_rollout(guess.us[: problem.horizon], guess.K, guess.xs, None)
 
 
 def _start(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -198,12 +224,8 @@ def _start(problem: Problem, guess: Guess) -> tuple[np.ndarray, np.ndarray, np.n
     us = np.clip(guess.us, problem.u_lower, problem.u_upper)
     xs = np.array(guess.xs, dtype=float)
     xs[0] = problem.x0
-    constraint = getattr(problem, "control_constraint", None)
-    if constraint is not None:
-        us = np.array([_feasible(problem, constraint, x, u) for x, u in zip(xs[:-1], us)])
-    steps = getattr(problem, "steps", None)
-    landed = steps(xs[:-1], us) if steps is not None else np.array([problem.step(x, u) for x, u in zip(xs[:-1], us)])
-    return xs, us, landed - xs[1:]
+    us = np.array([_feasible(problem, x, u) for x, u in zip(xs[:-1], us)])
+    return xs, us, problem.steps(xs[:-1], us) - xs[1:]
 
 
 class _NotPositiveDefinite(Exception):
@@ -508,15 +530,16 @@ def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np
     return k, K, Vx, Vxx, dv[0], dv[1]
 
 
-def _feasible(problem: Problem, constraint, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """u itself when the problem declares no control constraints (``constraint`` None) or u meets
-    them at x (C, d = constraint(x)), else its projection onto them and the box
+def _feasible(problem: Problem, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """u itself when the problem has no control constraints at x (``control_constraint(x)`` None) or
+    u meets them (C, d = control_constraint(x)), else its projection onto them and the box
     (``pinbal.solvers.qp.project``); NaN when none exists (the trial is then rejected)."""
-    if constraint is None:
+    rows = problem.control_constraint(x)
+    if rows is None:
         return u
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
         return np.full_like(u, np.nan)  # a diverged trial: rejected as non-finite
-    C, bound = constraint(x)
+    C, bound = rows
     if np.all(C @ u <= bound):
         return u
     try:
@@ -549,15 +572,16 @@ def _gap_reduction(alpha, terms, dxs) -> float:
     return -alpha * (vx_d + (1.0 - 0.5 * alpha) * d_vxx_d - (1.0 - alpha) * np.sum(vxx_d * dxs[1:]))
 
 
-def _accepted(actual: float, expected: float, gapped: bool, tolerance: float) -> bool:
+def _accepted(actual: float, expected: float, gapped: bool, tolerance: float, settings: BoxDDPSettings) -> bool:
     """The line search's test of a trial's actual reduction against the expected one."""
     if gapped and expected < tolerance:  # closing the gaps may cost
-        return actual >= min(ASCENT_RATIO * expected, -tolerance)
-    return actual >= ACCEPT_RATIO * expected
+        return actual >= min(settings.ascent_ratio * expected, -tolerance)
+    return actual >= settings.accept_ratio * expected
 
 
-def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, mu: float, k_warm):
-    """The backward pass at the smallest mu (raised by MU_FACTOR) where Quu + mu I is positive
+def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, mu: float, k_warm,
+                          settings: BoxDDPSettings):
+    """The backward pass at the smallest mu (raised by ``mu_factor``) where Quu + mu I is positive
     definite: (backward, mu, None), or (None, mu, reason) when proxsuite fails, a knot's state
     admits no control (C(x) u <= d(x) and the box empty: a guess's state the support cannot
     hold), or mu overflows."""
@@ -565,27 +589,27 @@ def _regularised_backward(problem: Problem, derivatives: Derivatives, us, gaps, 
         try:
             return _backward(problem, derivatives, us, gaps, mu, k_warm), mu, None
         except _NotPositiveDefinite:
-            mu *= MU_FACTOR
-            if mu > MU_MAX:
+            mu *= settings.mu_factor
+            if mu > settings.mu_max:
                 return None, mu, "regularisation overflow (Quu never positive definite)"
         except (SolverError, InfeasibleQP) as error:
             return None, mu, str(error)
 
 
-def _line_search(problem: Problem, xs, us, gaps, cost: float, backward, tolerance: float):
-    """The first step size of STEP_SIZES whose finite trial is accepted (the module docstring):
+def _line_search(problem: Problem, xs, us, gaps, cost: float, backward, tolerance: float, settings: BoxDDPSettings):
+    """The first step size of ``step_sizes`` whose finite trial is accepted (the module docstring):
     (alpha, xs, us, cost), or None. A coroutine of ``iterate``: each trial is a request."""
     k, K, Vx, Vxx, dv1, dv2 = backward
     gapped = bool(np.any(gaps))
     gap_terms = _gap_terms(gaps, Vx, Vxx) if gapped else None
-    for alpha in STEP_SIZES:
+    for alpha in settings.step_sizes:
         new_xs, new_us, new_cost = yield ("trial", problem, *_trial(xs, us, gaps, k, K, alpha))
         if not (np.isfinite(new_cost) and _finite(new_xs, new_us)):
             continue
         expected = -(alpha * dv1 + 0.5 * alpha**2 * dv2)
         if gapped:
             expected += _gap_reduction(alpha, gap_terms, new_xs - xs)
-        if _accepted(cost - new_cost, expected, gapped, tolerance):
+        if _accepted(cost - new_cost, expected, gapped, tolerance, settings):
             return alpha, new_xs, new_us, new_cost
     return None
 
@@ -596,7 +620,7 @@ def answer(kind: str, requests: list[tuple]) -> list:
     u_ff, K, xs_ref, offsets) by the closed-loop rollout and its cost, (xs, us, cost)."""
     if kind == "derivatives":
         return [problem.derivatives(xs, us) for problem, xs, us in requests]
-    return [_costed(problem, *_closed_loop(problem, *arguments)) for problem, *arguments in requests]
+    return [_costed(problem, *problem.closed_loop_rollout(*arguments)) for problem, *arguments in requests]
 
 
 def _costed(problem: Problem, xs, us):
@@ -608,15 +632,17 @@ def solve(
     guess: Guess | None = None,
     max_iterations: int = 300,
     tolerance: float = 1e-9,
-    callback=None,
+    callback: Callback | None = None,
+    settings: BoxDDPSettings = DEFAULTS,
 ) -> Solution:
     """Minimise the problem's cost from the guess (zero controls by default): ``iterate`` alone,
     its requests answered by the problem's own calls (``answer``)."""
-    [solution] = lockstep([iterate(problem, guess, max_iterations, tolerance, callback)], answer)
+    [solution] = lockstep([iterate(problem, guess, max_iterations, tolerance, callback, settings)], answer)
     return solution
 
 
-def iterate(problem: Problem, guess: Guess | None, max_iterations: int, tolerance: float, callback):
+def iterate(problem: Problem, guess: Guess | None, max_iterations: int, tolerance: float,
+            callback: Callback | None, settings: BoxDDPSettings):
     """The solve as a coroutine (``pinbal.solvers.batch.lockstep`` advances several together): it
     yields its requests of derivatives and trial rollouts (``answer``), receives their answers
     and returns the Solution."""
@@ -632,7 +658,7 @@ def iterate(problem: Problem, guess: Guess | None, max_iterations: int, toleranc
         reason = "non-finite initial rollout (NaN or inf in the states, controls, gaps or cost)"
         return Solution(xs, us, k, K, Vx, Vxx, float("inf"), 0, False, reason, [float("inf")], _gap(gaps))
     history = [cost]
-    mu = MU_MIN
+    mu = settings.mu_min
     reason, converged, iteration, derivatives = "iteration limit", False, 0, None
     for iteration in range(1, max_iterations + 1):
         if derivatives is None:  # else the iterate is the one a failed line search kept: the same derivatives
@@ -641,7 +667,7 @@ def iterate(problem: Problem, guess: Guess | None, max_iterations: int, toleranc
             if bad:
                 reason = f"non-finite derivatives ({', '.join(bad)}) at iteration {iteration}"
                 break
-        backward, mu, failure = _regularised_backward(problem, derivatives, us, gaps, mu, k)
+        backward, mu, failure = _regularised_backward(problem, derivatives, us, gaps, mu, k, settings)
         if failure is not None:
             reason = failure if failure.startswith("regularisation") else f"{failure} at iteration {iteration}"
             break
@@ -653,17 +679,17 @@ def iterate(problem: Problem, guess: Guess | None, max_iterations: int, toleranc
         if not gapped and -(dv1 + 0.5 * dv2) < tolerance:
             converged, reason = True, "expected reduction below tolerance"
             break
-        step = yield from _line_search(problem, xs, us, gaps, cost, backward, tolerance)
+        step = yield from _line_search(problem, xs, us, gaps, cost, backward, tolerance, settings)
         if step is None:
-            mu *= MU_FACTOR
-            if mu > MU_MAX:
+            mu *= settings.mu_factor
+            if mu > settings.mu_max:
                 reason = "line search failed at maximal regularisation"
                 break
             continue
         alpha, xs, us, cost = step
         gaps, derivatives = (1.0 - alpha) * gaps, None
         history.append(cost)
-        mu = max(MU_MIN, mu / MU_FACTOR)
+        mu = max(settings.mu_min, mu / settings.mu_factor)
         if callback is not None:
             callback(iteration, cost)
     return Solution(xs, us, k, K, Vx, Vxx, cost, iteration, converged, reason, history, _gap(gaps))
@@ -688,5 +714,6 @@ def _all_finite(values) -> bool:
 
 
 def _non_finite_fields(d: Derivatives) -> list[str]:
-    names = ("fx", "fu", "lx", "lu", "lxx", "luu", "lux", "terminal_lx", "terminal_lxx")
-    return [name for name in names if getattr(d, name) is not None and not _finite(getattr(d, name))]
+    values = {"fx": d.fx, "fu": d.fu, "lx": d.lx, "lu": d.lu, "lxx": d.lxx, "luu": d.luu, "lux": d.lux,
+              "terminal_lx": d.terminal_lx, "terminal_lxx": d.terminal_lxx}
+    return [name for name, value in values.items() if value is not None and not _finite(value)]

@@ -6,10 +6,10 @@ import proxsuite
 import pytest
 from test_boxddp import LinearQuadratic
 
-from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
+from pinbal.solvers.augmented_lagrangian import ConstrainedProblem, solve_constrained, violation
 
 
-class BoundedLinearQuadratic(LinearQuadratic):
+class BoundedLinearQuadratic(LinearQuadratic, ConstrainedProblem):
     """LinearQuadratic with x_lower <= x_i <= x_upper on the first state, i = 1..N."""
 
     def __init__(self, rng, bound, **options):
@@ -117,7 +117,7 @@ def test_an_outer_iteration_restarts_with_the_derivatives_of_its_iterate(monkeyp
     kept = solve_constrained(problem)
     kept_calls, problem.calls = problem.calls, 0
     monkeypatch.setattr(augmented_lagrangian, "_problem_derivatives",
-                        lambda problem, members, xs, us: augmented_lagrangian._stacked(problem, "derivatives", xs, us))
+                        lambda problem, members, xs, us: problem.batch_derivatives(xs, us))
     computed = solve_constrained(problem)
     for name in ("xs", "us", "multipliers"):
         assert np.array_equal(getattr(kept, name), getattr(computed, name))

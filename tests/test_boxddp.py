@@ -1,17 +1,15 @@
 """Solver oracles: DDP equals Riccati on linear-quadratic problems; the box QP satisfies KKT;
-multiple shooting closes the gaps of a state trajectory that is not a rollout."""
+multiple shooting closes the gaps of a state trajectory that is not a rollout. Every problem here
+is written here (pinbal's balance problems: tests/test_balance_multiple_shooting.py)."""
 import numpy as np
 import proxsuite
 import pytest
 
-from pinbal.body import load_body
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
-from pinbal.solvers.boxddp import STEP_SIZES, Derivatives, Guess, rollout, solve
+from pinbal.solvers.boxddp import Derivatives, Guess, Problem, rollout, solve
 from pinbal.solvers.qp import InfeasibleQP, constrained_gain, solve_box_qp, solve_general_qp
 
 
-class LinearQuadratic:
+class LinearQuadratic(Problem):
     """x+ = A x + B u, cost sum x'Qx + u'Ru + x_N' P x_N, box on u."""
 
     def __init__(self, rng, nx=4, nu=2, horizon=30, bound=np.inf):
@@ -149,78 +147,6 @@ def test_a_rollout_given_as_states_is_the_feasible_start():
     assert gapped.converged and gapped.gap == 0.0
     np.testing.assert_array_equal(gapped.us, feasible.us)
     assert gapped.cost_history == feasible.cost_history
-
-
-@pytest.fixture(scope="module")
-def two_link_10_optimum():
-    """Two-link 10 N s: a balance whose joints stay far from their bounds."""
-    problem = BalanceProblem(load_body("two_link"), 10.0)
-    solution = solve(problem, lqr_guess(problem))
-    assert solution.converged and solution.gap == 0.0
-    return problem, solution
-
-
-def assert_closes_to(problem, guess, optimum):
-    """The solve starts from the guess's states, closes the gaps and reaches the optimum's cost;
-    its states are the rollout of its controls."""
-    start_xs = np.array(guess.xs, dtype=float)
-    start_xs[0] = problem.x0
-    start_us = np.clip(guess.us, problem.u_lower, problem.u_upper)
-    assert np.abs(gaps_of(problem, start_xs, start_us)).max() > 1e-3
-    solution = solve(problem, guess)
-    assert solution.cost_history[0] == problem.cost(start_xs, start_us)
-    assert solution.converged, solution.reason
-    assert solution.gap == 0.0
-    np.testing.assert_array_equal(rollout(problem, Guess(us=solution.us))[0], solution.xs)
-    assert solution.cost == pytest.approx(optimum.cost, rel=1e-6)
-    return solution
-
-
-@pytest.mark.parametrize("controls", ["zero", "perturbed"])
-def test_noisy_states_of_the_optimum_close_to_the_optimum(two_link_10_optimum, controls):
-    problem, optimum = two_link_10_optimum
-    rng = np.random.default_rng(11)
-    scale = np.abs(optimum.xs).max(axis=0)
-    xs = optimum.xs + 0.05 * scale * rng.normal(size=optimum.xs.shape)
-    us = np.zeros_like(optimum.us)
-    if controls == "perturbed":
-        us = optimum.us * (1.0 + 0.2 * rng.normal(size=optimum.us.shape))
-    assert_closes_to(problem, Guess(us=us, xs=xs), optimum)
-
-
-def test_time_stretched_states_of_the_optimum_close_to_the_optimum(two_link_10_optimum):
-    problem, optimum = two_link_10_optimum
-    t = np.linspace(0.0, 1.0, len(optimum.xs))
-    stretched = np.stack([np.interp(t / 1.2, t, column) for column in optimum.xs.T], axis=1)  # 20 % slower
-    assert_closes_to(problem, Guess(us=np.zeros_like(optimum.us), xs=stretched), optimum)
-
-
-@pytest.mark.parametrize("controls", ["neighbour", "zero"])
-def test_a_neighbours_trajectory_seeds_the_solve(two_link_10_optimum, controls):
-    """The optimum at 12.5 N s, states (and controls) as the guess at 10 N s."""
-    problem, optimum = two_link_10_optimum
-    neighbour_problem = BalanceProblem(problem.body, 12.5)
-    neighbour = solve(neighbour_problem, lqr_guess(neighbour_problem))
-    assert neighbour.converged
-    us = neighbour.us if controls == "neighbour" else np.zeros_like(neighbour.us)
-    assert_closes_to(problem, Guess(us=us, xs=neighbour.xs), optimum)
-
-
-def test_an_accepted_step_scales_the_gaps_by_one_minus_its_length(two_link_10_optimum):
-    """Large noise: the first step is short (the gaps stay open, not converged); whatever its length
-    alpha, the new trajectory's gaps are (1 - alpha) times the old ones, and Solution.gap is their max."""
-    problem, optimum = two_link_10_optimum
-    rng = np.random.default_rng(1)
-    xs = optimum.xs + 3.0 * np.abs(optimum.xs).max(axis=0) * rng.normal(size=optimum.xs.shape)
-    guess = Guess(us=np.zeros_like(optimum.us), xs=xs)
-    start, step = solve(problem, guess, max_iterations=0), solve(problem, guess, max_iterations=1)
-    assert step.iterations == 1 and len(step.cost_history) == 2  # one accepted step
-    before, after = gaps_of(problem, start.xs, start.us), gaps_of(problem, step.xs, step.us)
-    alphas = [alpha for alpha in STEP_SIZES
-              if np.allclose(after, (1.0 - alpha) * before, rtol=0, atol=1e-9 * start.gap)]
-    assert len(alphas) == 1
-    assert step.gap == pytest.approx(np.abs(after).max(), rel=1e-9, abs=1e-12)
-    assert alphas[0] < 1.0 and step.gap > 0.0 and not step.converged
 
 
 def test_no_convergence_while_gaps_are_open():

@@ -12,7 +12,7 @@ from pinbal.contact import Contact
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BUILT_IN_BODIES, BalanceSettings
-from pinbal.solvers.boxddp import _closed_loop, solve
+from pinbal.solvers.boxddp import solve
 from pinbal.solvers.qp import ENUMERATED_SETS, candidate_sets, project, project_by_enumeration
 
 CONTACT = BalanceSettings(support="contact")
@@ -23,7 +23,6 @@ def _pinocchio_problem(body, push):
     """The contact problem on Pinocchio's rows and box-DDP's Python loop: the reference."""
     problem = BalanceProblem(body, push, CONTACT)
     problem.contact.compiled = None
-    del problem.closed_loop_rollout
     return problem
 
 
@@ -88,7 +87,7 @@ def test_compiled_contact_rollout_is_the_projected_python_loop(name):
     xs_ref = np.zeros((steps + 1, 2 * n))
     u_ff = 0.05 * problem.u_upper * rng.normal(size=(steps, n))
     K, offsets = np.broadcast_to(-problem.lqr.gain, (steps, n, 2 * n)), 1e-4 * rng.normal(size=(steps, 2 * n))
-    xs, us = _closed_loop(problem, u_ff, K, xs_ref, offsets)
+    xs, us = problem.closed_loop_rollout(u_ff, K, xs_ref, offsets)
     assert np.all(np.isfinite(xs))
     commanded = np.clip(u_ff + np.einsum("kux,kx->ku", K, xs[:-1]), problem.u_lower, problem.u_upper)
     projected = int(np.sum(np.any(np.abs(us - commanded) > 1e-6, axis=1)))
@@ -97,7 +96,7 @@ def test_compiled_contact_rollout_is_the_projected_python_loop(name):
     for x, u in zip(xs[:-1], us):
         C, d, _ = problem.contact.reference_rows(x, u)
         assert np.all(C @ u <= d + 1e-9 * (1.0 + np.abs(d).max()))
-    xs_py, us_py = _closed_loop(reference, u_ff, K, xs_ref, offsets)
+    xs_py, us_py = reference.closed_loop_rollout(u_ff, K, xs_ref, offsets)
     np.testing.assert_allclose(us, us_py, rtol=0, atol=1e-8 * np.abs(us_py).max())
     np.testing.assert_allclose(xs, xs_py, rtol=0, atol=1e-8 * np.abs(xs_py).max())
 

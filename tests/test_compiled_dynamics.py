@@ -2,8 +2,6 @@
 at random states of every built-in body, the example-robot-data reductions and a branching tree;
 its closed-loop rollout against box-DDP's Python loop on Pinocchio's step; a solve with the compiled
 rollouts against the same solve without them; and the bodies it must refuse."""
-from types import SimpleNamespace
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -13,7 +11,7 @@ from pinbal.compiled_chain import compiled_chain, largest_mismatch
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BUILT_IN_BODIES
-from pinbal.solvers.boxddp import _closed_loop, solve
+from pinbal.solvers.boxddp import Problem, solve
 
 TOLERANCE = 1e-12  # |a - a_pinocchio| / (1 + |a_pinocchio|)
 
@@ -69,21 +67,20 @@ def test_compiled_rollout_is_the_closed_loop_on_pinocchios_step(name):
     xs_ref = 0.05 * rng.normal(size=(steps + 1, 2 * n))
     u_ff = 0.5 * problem.u_upper * rng.normal(size=(steps, n))
     K, offsets = 5.0 * rng.normal(size=(steps, n, 2 * n)), 1e-3 * rng.normal(size=(steps, 2 * n))
-    xs, us = _closed_loop(problem, u_ff, K, xs_ref, offsets)
+    xs, us = problem.closed_loop_rollout(u_ff, K, xs_ref, offsets)
     controls = np.clip(u_ff + np.einsum("kux,kx->ku", K, xs[:-1] - xs_ref[:-1]), problem.u_lower, problem.u_upper)
     assert np.any(np.abs(us) == problem.u_upper)  # the box clamps somewhere
     np.testing.assert_allclose(us, controls, rtol=1e-12, atol=1e-12)
     stepped = np.array([problem.dynamics.step(x, u) for x, u in zip(xs[:-1], us)]) - offsets
     np.testing.assert_allclose(xs[1:], stepped, rtol=1e-12, atol=1e-12)
-    python_loop = SimpleNamespace(x0=problem.x0, u_lower=problem.u_lower, u_upper=problem.u_upper, step=problem.step)
-    xs_py, us_py = _closed_loop(python_loop, u_ff, K, xs_ref, offsets)
+    xs_py, us_py = Problem.closed_loop_rollout(problem, u_ff, K, xs_ref, offsets)  # box-DDP's own loop
     np.testing.assert_allclose(xs[:201], xs_py[:201], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(xs, xs_py, rtol=1e-5, atol=1e-5)
 
 
 def test_a_solve_with_the_compiled_rollouts_equals_the_solve_without():
     compiled, python = (BalanceProblem(load_body("two_link"), 17.5) for _ in range(2))
-    del python.closed_loop_rollout  # box-DDP's Python loop on Pinocchio's step
+    python.dynamics.compiled = False  # box-DDP's Python loop on Pinocchio's step
     ours, reference = (solve(p, lqr_guess(p), tolerance=1e-9) for p in (compiled, python))
     assert ours.iterations == reference.iterations > 1
     assert ours.cost == pytest.approx(reference.cost, rel=1e-9)

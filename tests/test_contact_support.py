@@ -30,7 +30,7 @@ def _keeps_contact(contact, x, u, tolerance=1e-9):
 
 def test_the_box_support_is_the_default_and_declares_no_control_constraints():
     problem = BalanceProblem(load_body("two_link"), 10.0)
-    assert problem.contact is None and not hasattr(problem, "control_constraint")
+    assert problem.contact is None and problem.control_constraint(problem.x0) is None
     np.testing.assert_array_equal(problem.u_upper, [70.0, 500.0])
     with pytest.raises(ValueError, match="support"):
         BalanceSettings(support="sticky")

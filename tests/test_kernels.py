@@ -8,7 +8,7 @@ from pinbal.body import load_body
 from pinbal.optimize import lqr_plan_guess
 from pinbal.problem import BalanceProblem
 from pinbal.settings import BUILT_IN_BODIES
-from pinbal.solvers.boxddp import _start, solve
+from pinbal.solvers.boxddp import Problem, _start, solve
 
 
 @pytest.mark.parametrize("name", BUILT_IN_BODIES)
@@ -21,8 +21,8 @@ def test_steps_are_the_step_at_every_knot(name):
     assert np.array_equal(steps, np.array([problem.step(x, u) for x, u in zip(xs, us)]))
 
 
-class _WithoutSteps:
-    """The problem without its ``steps`` hook: box-DDP falls back to ``step`` per knot."""
+class _WithoutSteps(Problem):
+    """The problem without its ``steps`` hook: box-DDP's default, ``step`` per knot."""
 
     def __init__(self, problem):
         self.x0, self.horizon, self.u_lower, self.u_upper = problem.x0, problem.horizon, problem.u_lower, problem.u_upper
@@ -33,7 +33,7 @@ class _WithoutSteps:
 def test_a_multiple_shooting_solve_with_the_hook_equals_the_solve_without_it():
     problem = BalanceProblem(load_body("two_link"), 15.0)
     guess, without = lqr_plan_guess(problem), _WithoutSteps(problem)
-    assert not hasattr(without, "steps")
+    assert type(without).steps is Problem.steps
     gaps, reference_gaps = _start(problem, guess)[2], _start(without, guess)[2]
     assert np.max(np.abs(gaps)) > 1e-6  # a start with gaps
     assert np.array_equal(gaps, reference_gaps)

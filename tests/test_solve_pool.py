@@ -20,8 +20,10 @@ from pinbal.errors import PinbalError
 from pinbal.optimize import lqr_guess, lqr_plan_guess, solve_push
 from pinbal.problem import BalanceProblem
 from pinbal.solve_pool import SHARE_AFTER, solve_pool
-from pinbal.solvers.augmented_lagrangian import PENALTY_START, solve_constrained
+from pinbal.solvers.augmented_lagrangian import DEFAULTS, solve_constrained
 from pinbal.solvers.boxddp import Guess
+
+PENALTY_START = DEFAULTS.penalty_start
 
 FIELDS = ("xs", "us", "K", "multipliers")
 
@@ -137,7 +139,8 @@ from pinbal.body import load_body
 from pinbal.optimize import lqr_guess
 from pinbal.problem import BalanceProblem
 from pinbal.solve_pool import solve_pool
-from pinbal.solvers.augmented_lagrangian import PENALTY_START
+from pinbal.solvers.augmented_lagrangian import DEFAULTS
+PENALTY_START = DEFAULTS.penalty_start
 body = load_body("one_link")
 problem = BalanceProblem(body, 2.5)
 with solve_pool(body, 2) as pool:
