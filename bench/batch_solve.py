@@ -22,9 +22,7 @@ from dataclasses import fields
 
 import numpy as np
 
-from pinbal.body import load_body
-from pinbal.library import GUESSES, random_start_states
-from pinbal.optimize import (
+from pinbal.control.optimize import (
     NEIGHBOUR_GUESSES,
     STIFF_PENALTY,
     ladder_solutions,
@@ -33,8 +31,10 @@ from pinbal.optimize import (
     pulse_seeds,
     warm_solves,
 )
-from pinbal.problem import BalanceProblem
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import DEFAULT
+from pinbal.study.library import GUESSES, random_start_states
 
 PUSHES = {"one_link": 7.5, "two_link": 12.5, "four_link": 12.5}
 

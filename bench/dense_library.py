@@ -18,8 +18,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from pinbal.engine import SERIAL, make_engine
-from pinbal.reproduce import FEET, _run_task_star
 from pinbal.settings import DEFAULT
+from pinbal.study.reproduce import FEET, _run_task_star
 
 
 def report(result: dict) -> str:

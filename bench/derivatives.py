@@ -1,4 +1,4 @@
-"""CPU time of the step's Jacobians (``Dynamics.jacobians``) compiled (``pinbal.compiled_derivatives``)
+"""CPU time of the step's Jacobians (``Dynamics.jacobians``) compiled (``pinbal.model.compiled_derivatives``)
 against ``computeABADerivatives`` called per knot, and of whole box-DDP solves on each, interleaved in
 one process.
 
@@ -15,10 +15,10 @@ import time
 
 import numpy as np
 
-from pinbal.body import load_body
-from pinbal.dynamics import Dynamics
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
+from pinbal.model.dynamics import Dynamics
 from pinbal.solvers.boxddp import solve
 
 SOLVES = (("two_link", 1.0, 15.0), ("two_link", 1.0, 20.0), ("four_link", 1.0, 10.0), ("four_link", 0.5, 10.0))

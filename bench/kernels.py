@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from pinbal.body import load_body
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import DEFAULT
 from pinbal.solvers.boxddp import _backward, rollout
 

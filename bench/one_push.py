@@ -5,7 +5,7 @@ medians.
     python bench/one_push.py [--bodies one_link two_link four_link] [--step 2.5] [--largest 25] [--jobs 2] [--command]
 
 Each push is solved from scratch (no library, no cache), one after another, in this process, or
-with ``--jobs J`` on J processes (``pinbal.solve_pool``, as ``pinbal solve --jobs``; its workers
+with ``--jobs J`` on J processes (``pinbal.control.solve_pool``, as ``pinbal solve --jobs``; its workers
 forked for each push, and counted); the compiled backward pass is loaded by one untimed solve
 first. The cost and whether the plan falls are printed beside the time (``plan``: balances,
 falls, or infeasible: no plan meets the bounds), so a faster run can be checked for the same
@@ -23,10 +23,10 @@ import sys
 import time
 from pathlib import Path
 
-from pinbal.body import load_body
-from pinbal.library import grid_pushes
-from pinbal.optimize import rank, solve_push
+from pinbal.control.optimize import rank, solve_push
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
+from pinbal.study.library import grid_pushes
 
 
 def main() -> None:

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pinbal.body import load_body
-from pinbal.problem import BalanceProblem
-from pinbal.results import direction_label, task_dir
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
+from pinbal.study.layout import direction_label, task_dir
 from pinbal.testing.transcription import oracle_cost
 
 TOLERANCE = 0.005

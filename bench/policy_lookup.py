@@ -15,8 +15,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from pinbal.body import load_body
-from pinbal.library import LibraryPolicy
+from pinbal.model.body import load_body
+from pinbal.study.library import LibraryPolicy
 
 
 def linear_scan(policy: LibraryPolicy, x: np.ndarray) -> int:

@@ -20,11 +20,11 @@ import argparse
 import statistics
 import time
 
-from pinbal.body import load_body
-from pinbal.optimize import lqr_guess, policy_guess, solve_push
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess, policy_guess, solve_push
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.simulate import falls
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
-from pinbal.simulate import falls
 from pinbal.solvers.boxddp import rollout, solve
 from pinbal.testing import crocoddyl_reference
 

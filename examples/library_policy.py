@@ -3,15 +3,15 @@ time-invariant controller u(x) built from all of them, tried on a push the grid 
 
     python examples/library_policy.py
 
-The library (``pinbal.library``): the grid 5, 10, 15 N s forward on the two-link body, solved by
+The library (``pinbal.study.library``): the grid 5, 10, 15 N s forward on the two-link body, solved by
 the continuation ladder, then one exchange sweep between neighbours. The policy applies, at each
 state x, the local linear law u_i + K_i (x - x_i) of the library's nearest knot x_i.
 """
 from __future__ import annotations
 
 import pinbal
-from pinbal.library import LibraryPolicy, build_library, grid_pushes
-from pinbal.simulate import simulate
+from pinbal.control.simulate import simulate
+from pinbal.study.library import LibraryPolicy, build_library, grid_pushes
 
 SETTINGS = pinbal.BalanceSettings(grid_step=5.0, largest_push=15.0, random_starts=0, max_sweeps=1)
 PUSH = 12.5  # N s: between the grid's 10 and 15

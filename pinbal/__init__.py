@@ -9,11 +9,11 @@ The public API, imported on first use (``import pinbal`` stays fast)::
     print(run.summary.strategy, run.summary.falls)       # hip False
     pinbal.save_html(run, "two_link.html")               # its replay, a page that plays offline
 
-- ``load_body``: a built-in body or a URDF path (``pinbal.body``);
+- ``load_body``: a built-in body or a URDF path (``pinbal.model.body``);
 - ``BalanceSettings``: step, horizon, weights, grid, budgets (``pinbal.settings``);
-- ``BalanceProblem``: the optimal control problem of one push (``pinbal.problem``);
-- ``solve_push``: its cheapest balance by continuation (``pinbal.optimize``);
-- ``run_push``: solve (or not, ``"lqr"``), simulate the closed loop, summarise (``pinbal.run``);
+- ``BalanceProblem``: the optimal control problem of one push (``pinbal.control.problem``);
+- ``solve_push``: its cheapest balance by continuation (``pinbal.control.optimize``);
+- ``run_push``: solve (or not, ``"lqr"``), simulate the closed loop, summarise (``pinbal.study.one_push``);
 - ``save_html`` and ``show``: a run's replay page, written to a file that plays offline or served
   on 127.0.0.1 (``pinbal.viz.display``);
 - ``lqr`` and ``simulate``: the modules of the LQR baseline (``lqr.upright_lqr``) and of the
@@ -25,15 +25,15 @@ from __future__ import annotations
 import importlib
 
 _API = {  # name: the module that defines it
-    "load_body": "pinbal.body",
+    "load_body": "pinbal.model.body",
     "BalanceSettings": "pinbal.settings",
-    "BalanceProblem": "pinbal.problem",
-    "solve_push": "pinbal.optimize",
-    "run_push": "pinbal.run",
+    "BalanceProblem": "pinbal.control.problem",
+    "solve_push": "pinbal.control.optimize",
+    "run_push": "pinbal.study.one_push",
     "save_html": "pinbal.viz.display",
     "show": "pinbal.viz.display",
 }
-_MODULES = ("lqr", "simulate")
+_MODULES = {"lqr": "pinbal.control.lqr", "simulate": "pinbal.control.simulate"}
 __all__ = [*_API, *_MODULES, "__version__"]
 
 
@@ -42,7 +42,7 @@ def __getattr__(name: str):
     if name in _API:
         value = getattr(importlib.import_module(_API[name]), name)
     elif name in _MODULES:
-        value = importlib.import_module(f"pinbal.{name}")
+        value = importlib.import_module(_MODULES[name])
     elif name == "__version__":
         from importlib.metadata import version
 

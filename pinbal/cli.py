@@ -81,8 +81,8 @@ def _engine_options(command):
 
 def _notice_compiles(bodies, controllers, support) -> None:
     """One line on stderr where numba will compile kernels that its cache lacks, before that long
-    silent wait: which, and how long (``pinbal.kernels``); nothing when all are cached."""
-    from pinbal import kernels
+    silent wait: which, and how long (``pinbal.model.kernel_cache``); nothing when all are cached."""
+    from pinbal.model import kernel_cache as kernels
 
     try:
         line = kernels.announcement(bodies, controllers, support)
@@ -110,10 +110,10 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
     with _collections_paused():  # Pinocchio, numba and scipy: imported when a command runs
         from threadpoolctl import threadpool_limits
 
-        from pinbal.body import load_body
+        from pinbal.files import write_json
         from pinbal.live_line import LiveLine
-        from pinbal.results import write_json
-        from pinbal.run import run_push, save_run
+        from pinbal.model.body import load_body
+        from pinbal.study.one_push import run_push, save_run
 
     try:
         if not 0.1 < horizon <= MAX_HORIZON:
@@ -277,7 +277,7 @@ def template():
       pinbal template > body.urdf
       pinbal solve --body body.urdf --push 5
     """
-    from pinbal.body import template_urdf
+    from pinbal.model.body import template_urdf
 
     click.echo(template_urdf(), nl=False)
 
@@ -312,7 +312,7 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
     Progress (stderr): a bar of the grid pushes of all tasks, one as the ladder finds its plan (cached
     ones at once), the task's later phases (random starts, exchange rounds, closed loops) named in it."""
     _check_engine(jobs, engine, address)
-    from pinbal.body import load_body
+    from pinbal.model.body import load_body
 
     try:
         _check_friction_needs_contact(support)
@@ -323,9 +323,9 @@ def reproduce(out_dir, quick, bodies, jobs, no_figures, support, friction, start
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2)
     _notice_compiles([load_body(body) for body in bodies or BUILT_IN_BODIES], ("ddp", "lqr"), support)
-    from pinbal.claims import headline
-    from pinbal.reproduce import reproduce as run_reproduction
-    from pinbal.results import direction_label
+    from pinbal.study.claims import headline
+    from pinbal.study.layout import direction_label
+    from pinbal.study.reproduce import reproduce as run_reproduction
 
     report = run_reproduction(out_dir, quick=quick, jobs=jobs, figures=not no_figures, bodies=bodies,
                               support=support, friction=friction, starts=starts, engine=engine, address=address)
@@ -407,9 +407,9 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
     from dataclasses import replace
 
     from pinbal.engine import make_engine
-    from pinbal.libraries import write_libraries
-    from pinbal.results import direction_label
     from pinbal.settings import QUICK
+    from pinbal.study.layout import direction_label
+    from pinbal.study.library_command import write_libraries
 
     try:
         if not 0.1 < horizon <= MAX_HORIZON:
@@ -417,7 +417,7 @@ def library(body_name, foot_scale, direction, seed, quick, horizon, out_dir, job
         settings = replace(QUICK if quick else DEFAULT, horizon=horizon)
         settings = settings if starts is None else replace(settings, random_starts=starts)
         directions = {"forward": (1,), "backward": (-1,), "both": (-1, 1)}[direction]
-        from pinbal.body import load_body
+        from pinbal.model.body import load_body
 
         body = load_body(body_name, foot_scale)  # a bad body or foot: one line, before any worker starts
         run = make_engine(engine, jobs or os.cpu_count() or 1, address)
@@ -448,9 +448,9 @@ def sagittal(robot, out_path, arms, joints, fill):
 
     Both legs are lumped (masses and pitch inertias summed), pelvis, spine and head form the trunk,
     the arms one arm; bounds and torque limits come from the pitch joints, the foot from the sole.
-    See pinbal/sagittal.py for the rules."""
-    from pinbal.body import load_body
-    from pinbal.sagittal import write_sagittal
+    See pinbal/model/sagittal.py for the rules."""
+    from pinbal.model.body import load_body
+    from pinbal.model.sagittal import write_sagittal
 
     out_path = out_path or Path(f"{robot}.urdf")
     try:
@@ -473,8 +473,8 @@ def bodies():
     another version, found in the package and described once, then read from the cache)."""
     from tqdm import tqdm
 
-    from pinbal.body import describe_body, load_body
-    from pinbal.sagittal import describe, humanoids, robot_names, shipped_index, unknown_robot_hint
+    from pinbal.model.body import describe_body, load_body
+    from pinbal.model.sagittal import describe, humanoids, robot_names, shipped_index, unknown_robot_hint
 
     click.echo(f"{'body':<26} {'joints':>6} {'mass (kg)':>10} {'height (m)':>10}  sagittal chain")
     for name in BUILT_IN_BODIES:
@@ -509,7 +509,7 @@ def warmup():
 
     from tqdm import tqdm
 
-    from pinbal import kernels
+    from pinbal.model import kernel_cache as kernels
 
     start = time.perf_counter()
     entries = kernels.every_entry()
@@ -532,7 +532,7 @@ def warmup():
 
 
 def _by_group(compiled):
-    """{(group, kind): [(entry, seconds, CPU seconds)]} of ``pinbal.kernels.warm``, in their order."""
+    """{(group, kind): [(entry, seconds, CPU seconds)]} of ``pinbal.model.kernel_cache.warm``, in their order."""
     groups = {}
     for done in compiled:
         groups.setdefault((done[0].group, done[0].kind), []).append(done)

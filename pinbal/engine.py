@@ -47,7 +47,7 @@ from typing import Any, Callable, Iterator, Sequence
 from threadpoolctl import threadpool_limits
 
 from pinbal.errors import InputError, Terminated
-from pinbal.results import remove_partial_files
+from pinbal.files import remove_partial_files
 
 ENGINES = ("local", "ray")
 POLL = 0.1  # s, how often a waiting map delivers the events of the pool's tasks
@@ -106,7 +106,7 @@ def _start_worker(events: multiprocessing.SimpleQueue) -> None:
 
 
 def behave_as_worker() -> None:
-    """In a worker process (this module's pool, ``pinbal.solve_pool``): leave interrupts to the
+    """In a worker process (this module's pool, ``pinbal.control.solve_pool``): leave interrupts to the
     parent (ignore Ctrl-C, which the terminal sends to the whole process group; die at once on the
     parent's SIGTERM, not through the handler inherited by fork), exit when the parent dies without
     stopping us (SIGKILL), compute with one BLAS thread."""

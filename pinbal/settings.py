@@ -1,9 +1,9 @@
 """The settings of a balance computation: one frozen object, passed explicitly.
 
 ``BalanceSettings`` holds everything a result depends on besides the body and the push: the time
-step T and horizon of the problem, the criterion's weights (``pinbal.criterion``), the margin m
+step T and horizon of the problem, the criterion's weights (``pinbal.control.criterion``), the margin m
 that tightens the joint bounds, the push grid of the continuation ladder and of the libraries,
-and the iteration and sweep counts of the searches (``pinbal.optimize``, ``pinbal.library``).
+and the iteration and sweep counts of the searches (``pinbal.control.optimize``, ``pinbal.study.library``).
 ``DEFAULT`` is the paper's reproduction, ``QUICK`` the one of ``pinbal reproduce --quick``.
 
 The velocity weight wv is the body's own unless given: ``BODY_SETTINGS``, the table of the
@@ -15,10 +15,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pinbal.criterion import ANGLE_WEIGHT, TORQUE_WEIGHT
 from pinbal.errors import InputError
 
 TIME_STEP = 0.01  # s, the paper's T
+ANGLE_WEIGHT = 1.0  # wq and wt of the paper's criterion (pinbal.control.criterion)
+TORQUE_WEIGHT = 0.002
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ class BalanceSettings:
     exchange_iterations: int = 100  # of a promising exchange candidate's refinement
     max_sweeps: int = 3  # exchange sweeps of a library
     random_starts: int = 3  # random starts of a library
-    support: str = "box"  # the foot: "box" (the paper's static ankle limit) or "contact" (pinbal.contact)
+    support: str = "box"  # the foot: "box" (the paper's static ankle limit) or "contact" (pinbal.model.contact)
     friction: float = 0.8  # Coulomb coefficient of the foot on the ground, with the contact
 
     def __post_init__(self):
@@ -74,7 +75,7 @@ class BalanceSettings:
                              "(a negative weight makes the criterion non-convex)")
 
     def velocity_weight_of(self, body) -> float:
-        """wv for ``body`` (a ``pinbal.body.Body``): the given one, else the body's own."""
+        """wv for ``body`` (a ``pinbal.model.body.Body``): the given one, else the body's own."""
         if self.velocity_weight is not None:
             return self.velocity_weight
         return BODY_SETTINGS.get(body.source, BodySettings()).velocity_weight

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from test_boxddp import gaps_of
 
-from pinbal.body import load_body
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.solvers.boxddp import DEFAULTS, Guess, rollout, solve
 
 

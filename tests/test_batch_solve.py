@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from test_augmented_lagrangian import BoundedLinearQuadratic
 
-from pinbal.body import load_body
-from pinbal.library import random_start_states
-from pinbal.optimize import lqr_guess, lqr_plan_guess, pulse_guess, states_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess, lqr_plan_guess, pulse_guess, states_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import ConstrainedSolution, solve_constrained, solve_constrained_batch
 from pinbal.solvers.boxddp import Guess, solve
+from pinbal.study.library import random_start_states
 
 
 class ControlBoundedLinearQuadratic(BoundedLinearQuadratic):

@@ -12,11 +12,12 @@ import re
 
 import pytest
 
-from pinbal.claims import REGISTRY, claims_text, evaluate, results_from_tables, write_claims
-from pinbal.claims.sweep import Sweep
-from pinbal.reproduce import write_tables
-from pinbal.results import direction_label, write_json
-from pinbal.rows import select_rows
+from pinbal.files import write_json
+from pinbal.study.claims import REGISTRY, claims_text, evaluate, results_from_tables, write_claims
+from pinbal.study.claims.sweep import Sweep
+from pinbal.study.layout import direction_label
+from pinbal.study.reproduce import write_tables
+from pinbal.study.rows import select_rows
 
 GRID = [2.5 * i for i in range(1, 11)]  # 2.5 ... 25 N s
 JOINTS = {"one_link": ["ankle"], "two_link": ["ankle", "hip"], "four_link": ["ankle", "knee", "hip", "shoulder"]}

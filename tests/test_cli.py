@@ -78,7 +78,7 @@ def test_bad_input_is_one_line_and_status_2(args, message):
      "no box collision"),
 ])
 def test_non_conforming_urdf_is_named(tmp_path, mutate, message):
-    from pinbal.body import urdf_path_of
+    from pinbal.model.body import urdf_path_of
 
     urdf = tmp_path / "body.urdf"
     urdf.write_text(mutate(urdf_path_of("two_link").read_text()))
@@ -131,7 +131,7 @@ def test_solve_jobs_below_one_is_one_line_and_status_2():
 
 
 def test_solve_on_two_processes_reports_the_serial_summary():
-    """The half-foot two-link hip strategy, whose larger rungs the pool shares (pinbal.solve_pool)."""
+    """The half-foot two-link hip strategy, whose larger rungs the pool shares (pinbal.control.solve_pool)."""
     summaries = []
     for jobs in ("1", "2"):
         result = pinbal("solve", "--body", "two_link", "--foot-scale", "0.5", "--push", "17.5", "--jobs", jobs,
@@ -144,7 +144,7 @@ def test_solve_on_two_processes_reports_the_serial_summary():
 
 
 def summary_dict(**change):
-    """A summary as ``pinbal solve`` prints it (``pinbal.results.Summary.as_dict``), two joints."""
+    """A summary as ``pinbal solve`` prints it (``pinbal.study.summary.Summary.as_dict``), two joints."""
     summary = {"body": "two_link", "controller": "ddp", "push": 25.0, "foot_scale": 1.0, "cost": 8.2588,
                "falls": False, "ankle_saturated": True, "strategy": "hip", "stop_impulse": 0.0,
                "stops_reached": [], "joints": ["ankle", "hip"], "q_min": [-0.4, -1.2], "q_max": [0.01, 0.0],
@@ -196,12 +196,12 @@ def test_reproduce_lines_say_none_for_a_threshold_off_the_grid(monkeypatch, tmp_
     from click.testing import CliRunner
 
     import pinbal.cli
-    import pinbal.reproduce
+    import pinbal.study.reproduce
 
     rows = [sweep_row("ddp", p, saturated=p >= 10) for p in (5.0, 10.0, 15.0)]
     rows += [sweep_row("lqr", p, falls=p >= 15, saturated=p >= 10) for p in (5.0, 10.0, 15.0)]
     result = {"body": "two_link", "foot": 1.0, "direction": 1, "rows": rows, "log": {"improvements": []}}
-    monkeypatch.setattr(pinbal.reproduce, "reproduce",
+    monkeypatch.setattr(pinbal.study.reproduce, "reproduce",
                         lambda *args, **kwargs: {"results": [result], "claims": [], "timing": {"seconds": 1.0}})
     run = CliRunner().invoke(pinbal.cli.cli, ["reproduce", "--out", str(tmp_path), "--no-figures"])
     assert run.exit_code == 0, run.output
@@ -216,12 +216,12 @@ def test_pinbal_library_counts_in_the_singular_and_the_plural(monkeypatch, tmp_p
     from click.testing import CliRunner
 
     import pinbal.cli
-    import pinbal.libraries
+    import pinbal.study.library_command
 
     summary = {"body": "one_link", "foot": 1.0, "direction": 1, "folder": str(tmp_path), "cached": True,
                "trajectories": count, "sweeps": count, "improvements": count, "solves": {"ladder": 3},
                "seconds": 0.1, "peak_memory_mb": 100.0}
-    monkeypatch.setattr(pinbal.libraries, "write_libraries", lambda *args, **kwargs: [summary])
+    monkeypatch.setattr(pinbal.study.library_command, "write_libraries", lambda *args, **kwargs: [summary])
     run = CliRunner().invoke(pinbal.cli.cli, ["library", "one_link", "--out", str(tmp_path), "--jobs", "1"])
     assert run.exit_code == 0, run.output
     assert f"one_link foot 1 fwd: cached, {words}; solves: ladder 3;" in run.stdout

@@ -1,4 +1,4 @@
-"""The compiled contact rows (pinbal.compiled_contact) against Pinocchio's (pinbal.contact): C, d and
+"""The compiled contact rows (pinbal.model.compiled_contact) against Pinocchio's (pinbal.model.contact): C, d and
 the state derivatives Cx at random states and torques of every built-in body; the compiled
 projection against pinbal.solvers.qp.project; the compiled closed loop against box-DDP's Python
 loop on Pinocchio's rows and step; and contact solves with all of it against the same solves
@@ -6,11 +6,11 @@ without it."""
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.compiled_contact import constrained_rollout, rows_at
-from pinbal.contact import Contact
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
+from pinbal.model.compiled_contact import constrained_rollout, rows_at
+from pinbal.model.contact import Contact
 from pinbal.settings import BUILT_IN_BODIES, BalanceSettings
 from pinbal.solvers.boxddp import solve
 from pinbal.solvers.qp import ENUMERATED_SETS, candidate_sets, project, project_by_enumeration

@@ -1,4 +1,4 @@
-"""The compiled dynamics derivatives (pinbal.compiled_derivatives) against Pinocchio's
+"""The compiled dynamics derivatives (pinbal.model.compiled_derivatives) against Pinocchio's
 computeABADerivatives and against central finite differences of the compiled ABA; the Euler step's
 Jacobians batched over knots against the same one knot at a time and against Pinocchio's path; a
 solve on them against the solve on Pinocchio's; and a chain that disagrees is refused."""
@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from test_compiled_dynamics import branching_tree
 
-from pinbal.body import load_body
-from pinbal.compiled_chain import aba, compiled_chain, workspace
-from pinbal.compiled_derivatives import aba_derivatives, compiled_derivatives, largest_derivative_mismatch
-from pinbal.dynamics import Dynamics
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
+from pinbal.model.compiled_chain import aba, compiled_chain, workspace
+from pinbal.model.compiled_derivatives import aba_derivatives, compiled_derivatives, largest_derivative_mismatch
+from pinbal.model.dynamics import Dynamics
 from pinbal.settings import BUILT_IN_BODIES
 from pinbal.solvers.boxddp import solve
 

@@ -1,4 +1,4 @@
-"""The compiled plan dynamics (pinbal.compiled_chain) against Pinocchio: its ABA against pinocchio.aba
+"""The compiled plan dynamics (pinbal.model.compiled_chain) against Pinocchio: its ABA against pinocchio.aba
 at random states of every built-in body, the example-robot-data reductions and a branching tree;
 its closed-loop rollout against box-DDP's Python loop on Pinocchio's step; a solve with the compiled
 rollouts against the same solve without them; and the bodies it must refuse."""
@@ -6,10 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinbal.body import load_body
-from pinbal.compiled_chain import compiled_chain, largest_mismatch
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
+from pinbal.model.compiled_chain import compiled_chain, largest_mismatch
 from pinbal.settings import BUILT_IN_BODIES
 from pinbal.solvers.boxddp import Problem, solve
 

@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinbal.body import BUILT_IN_BODIES, load_body
-from pinbal.contact import Contact, sole_of
+from pinbal.model.body import BUILT_IN_BODIES, load_body
+from pinbal.model.contact import Contact, sole_of
 
 G = 9.81
 

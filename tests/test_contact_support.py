@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.simulate import linear_controller, simulate, supported_torque
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
-from pinbal.simulate import linear_controller, simulate, supported_torque
 from pinbal.solvers.augmented_lagrangian import solve_constrained, violation
 
 CONTACT = BalanceSettings(support="contact")  # the foot as a real support, friction 0.8
@@ -108,7 +108,7 @@ def test_lqr_json_reports_the_contact_extremes(tmp_path):
 
 
 def test_reproduce_task_with_the_contact_is_cached_apart_and_reports_the_contact(tmp_path):
-    from pinbal.reproduce import CONTROLLERS, run_task, task_dir
+    from pinbal.study.reproduce import CONTROLLERS, run_task, task_dir
 
     result = run_task("one_link", 1.0, 1, tmp_path, BalanceSettings(grid_step=5.0, largest_push=10.0, random_starts=0,
                                                                  max_sweeps=0, support="contact", friction=0.8))
@@ -134,8 +134,8 @@ def test_a_library_policy_torque_beyond_the_box_reaches_the_contact_simulation()
     (the hip's reaction gives Fx = 480 N, the CoP 0.089 m, inside the sole, |Fx| / Fz = 0.70)
     is above the URDF's 70 N m yet contact-feasible, so under the contact it is applied as
     commanded; under the box support the simulation clips it to 70 N m."""
-    from pinbal.library import LibraryPolicy
     from pinbal.solvers.boxddp import Solution
+    from pinbal.study.library import LibraryPolicy
 
     body = load_body("two_link")
     x, u = np.zeros(4), np.array([80.0, 340.0])

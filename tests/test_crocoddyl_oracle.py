@@ -6,9 +6,9 @@ import pytest
 
 crocoddyl = pytest.importorskip("crocoddyl")
 
-from pinbal.body import load_body  # noqa: E402
-from pinbal.optimize import lqr_guess  # noqa: E402
-from pinbal.problem import BalanceProblem  # noqa: E402
+from pinbal.control.optimize import lqr_guess  # noqa: E402
+from pinbal.control.problem import BalanceProblem  # noqa: E402
+from pinbal.model.body import load_body  # noqa: E402
 from pinbal.solvers.boxddp import rollout, solve  # noqa: E402
 from pinbal.testing import crocoddyl_reference  # noqa: E402
 

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.problem import BalanceProblem
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
 from pinbal.testing.chain_urdf import random_chain
 
@@ -85,7 +85,7 @@ def test_terminal_value_gradient_matches_finite_differences():
 
 def test_push_velocity_matches_impulse_momentum():
     """Eq. 1 on the one-link rod: dv = p * 1.5 / (m L^2 / 3), a forward push tips it forward (-)."""
-    from pinbal.perturbation import push_velocity
+    from pinbal.model.perturbation import push_velocity
 
     dv = push_velocity(load_body("one_link"), 10.0)
     assert dv.shape == (1,)

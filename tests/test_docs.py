@@ -28,7 +28,7 @@ def test_the_api_page_documents_every_public_name():
     public = [name for name in pinbal.__all__ if name != "__version__"]
     missing = [name for name in public if name not in pinbal._MODULES
                and documented_name(pinbal._API[name], name) not in documented]
-    missing += [name for name in pinbal._MODULES if f"pinbal.{name}" not in documented]
+    missing += [name for name in pinbal._MODULES if pinbal._MODULES[name] not in documented]
     assert not missing
 
 

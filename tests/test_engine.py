@@ -16,14 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.simulate import falls
 from pinbal.engine import SERIAL, PoolEngine
-from pinbal.library import Entry, Library, build_library, exchange, grid_pushes
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import DEFAULT, BalanceSettings
-from pinbal.simulate import falls
 from pinbal.solvers.boxddp import solve
+from pinbal.study.library import Entry, Library, build_library, exchange, grid_pushes
 
 SMALL = BalanceSettings(horizon=1.0, grid_step=5.0, largest_push=10.0, random_starts=4, max_sweeps=1)
 TWENTY = BalanceSettings(horizon=1.5, grid_step=5.0, largest_push=15.0, random_starts=20, max_sweeps=2)
@@ -102,7 +102,7 @@ def test_ray_builds_the_library_of_the_local_pool(ray_engine, pool, pool_exchang
 def reproduced(engine, out: Path) -> list[dict]:
     """reproduce's tasks, one_link both directions on a small grid, on ``engine``: their rows
     (and their progress bar counted each grid push, from inside the tasks)."""
-    from pinbal.reproduce import _run_on_engine, push_bar
+    from pinbal.study.reproduce import _run_on_engine, push_bar
 
     settings = replace(SMALL, largest_push=15.0)
     with push_bar(6, "reproduce", file=io.StringIO()) as bar:

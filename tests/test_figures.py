@@ -1,5 +1,5 @@
 """The figures read each row's trajectory from its own task folder: the contact support's results
-are cached apart from the box's (``pinbal.results.task_dir``), and a contact reproduction's
+are cached apart from the box's (``pinbal.study.layout.task_dir``), and a contact reproduction's
 figures must draw the contact's plans (a full ``reproduce --support contact`` once failed at its
 figure step, looking for the box's files)."""
 from __future__ import annotations
@@ -9,8 +9,8 @@ import io
 import numpy as np
 from matplotlib.text import Text
 
-from pinbal.body import load_body
-from pinbal.results import task_dir
+from pinbal.model.body import load_body
+from pinbal.study.layout import task_dir
 from pinbal.viz import figures
 from pinbal.viz.figures import _trajectory, trajectories_figure
 

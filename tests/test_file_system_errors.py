@@ -11,7 +11,7 @@ from click.testing import CliRunner
 from pinbal import results
 from pinbal.cli import _command
 from pinbal.errors import FileSystemError
-from pinbal.results import atomic_write
+from pinbal.files import atomic_write
 
 
 @pytest.fixture
@@ -64,7 +64,7 @@ def test_the_command_line_prints_an_os_error_in_one_line(monkeypatch, capsys):
         raise OSError(errno.EROFS, os.strerror(errno.EROFS), "/cache/pinbal/x")
 
     monkeypatch.setattr(sys, "argv", ["pinbal", "template"])
-    monkeypatch.setattr("pinbal.body.template_urdf", read_only)
+    monkeypatch.setattr("pinbal.model.body.template_urdf", read_only)
     with pytest.raises(SystemExit) as exit_status:
         _command()
     assert exit_status.value.code == 1

@@ -3,9 +3,9 @@ horizon gives the 4 s thresholds, strategies and costs (the tail after 4 s is ne
 where the LQR value is the optimal cost-to-go)."""
 import pytest
 
-from pinbal.body import load_body
-from pinbal.run import run_push
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
+from pinbal.study.one_push import run_push
 
 HORIZONS = (4.0, 6.0)
 

@@ -6,8 +6,8 @@ import os
 import subprocess
 import sys
 
-from pinbal import sagittal
-from pinbal.sagittal import humanoids, robot_names
+from pinbal.model import sagittal
+from pinbal.model.sagittal import humanoids, robot_names
 
 WITHOUT_LOADERS = "import sys; sys.modules['example_robot_data'] = None; from pinbal.cli import main; main()"
 
@@ -41,7 +41,7 @@ def same_rows(a: dict, b: dict) -> bool:
 
 def test_the_shipped_index_is_what_the_installed_package_gives():
     """pinbal/humanoids.json, made for the pinned example-robot-data, equals the index found and
-    described afresh from the installed package (python -m pinbal.sagittal remakes it)."""
+    described afresh from the installed package (python -m pinbal.model.sagittal remakes it)."""
     shipped = sagittal.shipped_index()
     assert shipped is not None, "the shipped index is not for the installed example-robot-data"
     fresh = sagittal.humanoid_index()
@@ -58,7 +58,7 @@ def test_an_index_of_another_version_is_not_used(monkeypatch):
 def test_bodies_from_a_cold_cache_reads_the_shipped_index_and_loads_no_model(tmp_path):
     """An empty cache: the rows are the shipped ones, and nothing is reduced or cached."""
     environment = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}
-    code = ("import sys, pinbal.sagittal as s; s.load_robot = None; s.find_humanoids = None; "
+    code = ("import sys, pinbal.model.sagittal as s; s.load_robot = None; s.find_humanoids = None; "
             "from pinbal.cli import main; main()")
     result = subprocess.run([sys.executable, "-c", code, "bodies"], capture_output=True, text=True, timeout=120,
                             env=environment)

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinbal.library import grid_pushes
-from pinbal.reproduce import CONTROLLERS, FEET
-from pinbal.results import PARTIAL
+from pinbal.files import PARTIAL
+from pinbal.study.library import grid_pushes
+from pinbal.study.reproduce import CONTROLLERS, FEET
 
 PUSHES = len(grid_pushes(1))  # the default settings' grid
 SUMMARIES = len(FEET) * 2 * PUSHES * len(CONTROLLERS)  # one_link: feet x directions x pushes x controllers
@@ -164,7 +164,7 @@ def test_workers_exit_when_pinbal_is_killed(tmp_path):
 
 
 def test_ctrl_c_stops_a_shared_solve_and_its_workers(tmp_path):
-    """``pinbal solve --jobs 2`` (pinbal.solve_pool): Ctrl-C to the process group while a worker
+    """``pinbal solve --jobs 2`` (pinbal.control.solve_pool): Ctrl-C to the process group while a worker
     shares a rung's solves; pinbal says so, exits 130, and the worker is gone."""
     with open(tmp_path / "stderr", "w") as stream:
         process = subprocess.Popen(
@@ -201,7 +201,8 @@ main()
 
 
 @pytest.mark.parametrize("command", [
-    ("solve", "--body", "two_link", "--foot-scale", "0.5", "--push", "-20", "--jobs", "2", "--quiet"),  # pinbal.solve_pool
+    # pinbal.control.solve_pool
+    ("solve", "--body", "two_link", "--foot-scale", "0.5", "--push", "-20", "--jobs", "2", "--quiet"),
     ("reproduce", "--body", "one_link", "--no-figures", "--jobs", "2"),  # pinbal.engine.PoolEngine
 ], ids=["solve", "reproduce"])
 def test_ctrl_c_while_the_pool_forks_its_worker(tmp_path, command):

@@ -5,11 +5,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinbal.body import load_body
-from pinbal.optimize import solve_push
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import solve_push
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.simulate import feedback_controller, linear_controller, simulate
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
-from pinbal.simulate import feedback_controller, linear_controller, simulate
 
 KNEE = 1
 

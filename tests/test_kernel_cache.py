@@ -1,4 +1,4 @@
-"""The compile notice and ``pinbal warmup`` (pinbal.kernels): which kernels a command needs, read from
+"""The compile notice and ``pinbal warmup`` (pinbal.model.kernel_cache): which kernels a command needs, read from
 numba's cache index without compiling; the notice before a compilation and none after; every
 signature the commands' solves call listed; and, slow, a fresh cache: the first box solve, then
 contact, predicted, and nothing after warmup."""
@@ -13,8 +13,8 @@ import pinocchio as pin
 import pytest
 from numba.core.caching import IndexDataCacheFile
 
-from pinbal import kernels
-from pinbal.body import load_body
+from pinbal.model import kernel_cache as kernels
+from pinbal.model.body import load_body
 from pinbal.settings import BUILT_IN_BODIES
 
 
@@ -128,9 +128,9 @@ WORKLOADS = textwrap.dedent("""
     import json, sys
     import numpy as np
     from numba.core.registry import CPUDispatcher
-    from pinbal import kernels
-    from pinbal.body import load_body
-    from pinbal.run import run_push
+    from pinbal.model import kernel_cache as kernels
+    from pinbal.model.body import load_body
+    from pinbal.study.one_push import run_push
     from pinbal.settings import BalanceSettings
     from pinbal.solvers.qp import project, solve_box_qp_proxsuite
 
@@ -155,7 +155,7 @@ WORKLOADS = textwrap.dedent("""
 def test_every_kernel_the_commands_call_is_an_entry():
     """With ``needed``'s entries compiled (or loaded), solves and LQR runs on both supports, on one and
     two processes, and the QPs' rarer paths call no kernel with another signature: none compiles more.
-    (A kernel called from Python that ``pinbal.kernels`` does not list would compile here.)"""
+    (A kernel called from Python that ``pinbal.model.kernel_cache`` does not list would compile here.)"""
     result = subprocess.run([sys.executable, "-c", WORKLOADS], capture_output=True, text=True, timeout=1800)
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout.splitlines()[-1]) == []
@@ -193,7 +193,7 @@ def test_a_fresh_cache_the_notice_predicts_and_after_warmup_nothing_compiles(tmp
     assert "nothing to compile" in pinbal("warmup").stdout
     before = snapshot(tmp_path / "cache")
     assert notice(pinbal("solve", "--body", "four_link", "--push", "5", "--horizon", "0.5", "--support", "contact")) == []
-    from pinbal.sagittal import robot_names
+    from pinbal.model.sagittal import robot_names
 
     if "human" in robot_names():
         assert notice(pinbal("lqr", "--body", "human", "--push", "5", "--horizon", "0.5", "--support", "contact")) == []

@@ -4,9 +4,9 @@ solve as through ``step`` per knot."""
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.optimize import lqr_plan_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_plan_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import BUILT_IN_BODIES
 from pinbal.solvers.boxddp import Problem, _start, solve
 

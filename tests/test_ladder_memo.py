@@ -1,11 +1,11 @@
 """A push that the ladder solves again after a halving reuses the screens and refines that do not
-depend on the neighbour (pinbal.optimize.best_of's memo): the plan is, bit for bit, the one of
+depend on the neighbour (pinbal.control.optimize.best_of's memo): the plan is, bit for bit, the one of
 the ladder that solves them again, with fewer solves."""
 import numpy as np
 
-import pinbal.optimize as optimize
-from pinbal.body import load_body
-from pinbal.optimize import solve_push
+import pinbal.control.optimize as optimize
+from pinbal.control.optimize import solve_push
+from pinbal.model.body import load_body
 
 
 def test_a_push_solved_again_after_a_halving_keeps_its_plan_with_fewer_solves(monkeypatch):

@@ -1,11 +1,11 @@
-"""solve_push polishes only its last rung (pinbal.optimize.shift_polish): the rungs below pass on
+"""solve_push polishes only its last rung (pinbal.control.optimize.shift_polish): the rungs below pass on
 their unpolished plans anyway, so its plan is, bit for bit, the last plan of the ladder that
 polishes every rung (the library's), with fewer solves."""
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.optimize import ladder, ladder_solutions, solve_push
+from pinbal.control.optimize import ladder, ladder_solutions, solve_push
+from pinbal.model.body import load_body
 
 
 def polished_everywhere(body, push):

@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.library import Entry, LibraryPolicy, metric_weights, nearest_starts
+from pinbal.model.body import load_body
+from pinbal.study.library import Entry, LibraryPolicy, metric_weights, nearest_starts
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,10 @@ import re
 
 from click.testing import CliRunner
 
-from pinbal.body import load_body
 from pinbal.cli import cli
+from pinbal.control.optimize import solve_push
 from pinbal.live_line import LiveLine
-from pinbal.optimize import solve_push
+from pinbal.model.body import load_body
 
 
 class _Terminal(io.StringIO):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from pinbal.body import load_body
-from pinbal.problem import BalanceProblem
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import DEFAULT
 
 

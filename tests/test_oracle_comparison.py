@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.library import grid_pushes
-from pinbal.optimize import ladder_solutions, rank, solve_push
-from pinbal.simulate import feedback_controller, simulate
-from pinbal.strategy import strategy_of
+from pinbal.control.optimize import ladder_solutions, rank, solve_push
+from pinbal.control.simulate import feedback_controller, simulate
+from pinbal.control.strategy import strategy_of
+from pinbal.model.body import load_body
+from pinbal.study.library import grid_pushes
 from pinbal.testing.chain_urdf import chain_urdf
 from pinbal.testing.transcription import oracle_cost
 

@@ -97,14 +97,14 @@ def key_paths(value, prefix: str = "") -> set[str]:
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
     """The files of the runs (module docstring), read back."""
-    import pinbal.reproduce as reproduction
-    from pinbal.body import load_body
-    from pinbal.library import Entry, Library, exchange
-    from pinbal.optimize import lqr_guess
-    from pinbal.problem import BalanceProblem
-    from pinbal.results import task_dir
+    import pinbal.study.reproduce as reproduction
+    from pinbal.control.optimize import lqr_guess
+    from pinbal.control.problem import BalanceProblem
+    from pinbal.model.body import load_body
     from pinbal.settings import QUICK
     from pinbal.solvers.boxddp import Guess, solve
+    from pinbal.study.layout import task_dir
+    from pinbal.study.library import Entry, Library, exchange
 
     out = tmp_path_factory.mktemp("outputs")
     files = {}
@@ -213,10 +213,10 @@ def test_the_cache_files_list_every_key(written):
 
 # ---------------------------------------------------------------- the Python API
 def test_a_simulation_calls_its_torques_tau_as_the_trajectory_file_does(tmp_path):
-    from pinbal.body import load_body
-    from pinbal.run import run_push, save_run
+    from pinbal.model.body import load_body
     from pinbal.settings import BalanceSettings
-    from pinbal.trajectory_file import read_trajectory
+    from pinbal.study.one_push import run_push, save_run
+    from pinbal.study.trajectory_file import read_trajectory
 
     run = run_push(load_body("two_link"), 10.0, "lqr", BalanceSettings(horizon=1.0))
     save_run(run, tmp_path)

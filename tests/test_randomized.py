@@ -26,9 +26,9 @@ from hypothesis import strategies as st
 from test_boxddp import LinearQuadratic, riccati
 from test_derivatives import assert_dynamics_derivatives
 
-from pinbal.body import load_body
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
 from pinbal.solvers.boxddp import Derivatives, Guess, solve
 from pinbal.solvers.qp import solve_box_qp

@@ -10,18 +10,19 @@ from dataclasses import replace
 
 import pytest
 
-from pinbal.body import load_body, urdf_path_of
-from pinbal.claims import evaluate, results_from_tables, write_claims
-from pinbal.claims.sweep import handles
-from pinbal.library import Entry, Library, exchange
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
-from pinbal.reproduce import CONTROLLERS, run_task, write_tables
-from pinbal.results import task_dir, write_json
-from pinbal.rows import select_rows
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.simulate import falls
+from pinbal.files import write_json
+from pinbal.model.body import load_body, urdf_path_of
 from pinbal.settings import DEFAULT, QUICK, BalanceSettings
-from pinbal.simulate import falls
 from pinbal.solvers.boxddp import solve
+from pinbal.study.claims import evaluate, results_from_tables, write_claims
+from pinbal.study.claims.sweep import handles
+from pinbal.study.layout import task_dir
+from pinbal.study.library import Entry, Library, exchange
+from pinbal.study.reproduce import CONTROLLERS, run_task, write_tables
+from pinbal.study.rows import select_rows
 
 
 @pytest.fixture(scope="module")
@@ -191,7 +192,7 @@ def test_thresholds_and_strategies_do_not_depend_on_the_horizon(quick_forward, t
 def test_a_diverged_trajectory_ranks_as_falling():
     import numpy as np
 
-    from pinbal.optimize import rank
+    from pinbal.control.optimize import rank
 
     body = load_body("two_link")
     problem = BalanceProblem(body, 5.0)

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from pinbal.engine import SERIAL, PoolEngine
-from pinbal.libraries import write_libraries
-from pinbal.library import Step, grid_pushes, solve_ladder
-from pinbal.reproduce import _run_task_star, reproduce
 from pinbal.settings import QUICK, BalanceSettings
+from pinbal.study.library import Step, grid_pushes, solve_ladder
+from pinbal.study.library_command import write_libraries
+from pinbal.study.reproduce import _run_task_star, reproduce
 
 TINY = BalanceSettings(horizon=1.0, grid_step=5.0, largest_push=15.0, random_starts=1, max_sweeps=1)
 TASKS = [("one_link", 1.0, -1), ("one_link", 1.0, 1)]

@@ -1,16 +1,18 @@
-"""pinbal.results: one summary with one fall rule, and the files' atomic writes."""
+"""pinbal.study.summary and pinbal.files: one summary with one fall rule, and the files' atomic writes."""
 from __future__ import annotations
 
 import json
 
 import numpy as np
 
-from pinbal.body import load_body
-from pinbal.problem import BalanceProblem
-from pinbal.results import SUMMARY_FIELDS, direction_label, summarise, write_json
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.simulate import linear_controller, simulate
+from pinbal.control.strategy import strategy_of
+from pinbal.files import write_json
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
-from pinbal.simulate import linear_controller, simulate
-from pinbal.strategy import strategy_of
+from pinbal.study.layout import direction_label
+from pinbal.study.summary import SUMMARY_FIELDS, summarise
 
 
 def test_a_closed_loop_that_diverges_to_nan_falls():

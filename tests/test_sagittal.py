@@ -1,4 +1,4 @@
-"""example-robot-data humanoids reduced to sagittal chains (pinbal.sagittal), checked against the
+"""example-robot-data humanoids reduced to sagittal chains (pinbal.model.sagittal), checked against the
 full models through Pinocchio: mass, centre of mass, gravity torques; the URDF, the CLI, balance."""
 import json
 import subprocess
@@ -9,11 +9,11 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from pinbal.body import load_body
 from pinbal.errors import InputError
-from pinbal.run import run_push
-from pinbal.sagittal import full_configuration, reduce_robot, write_sagittal
+from pinbal.model.body import load_body
+from pinbal.model.sagittal import full_configuration, reduce_robot, write_sagittal
 from pinbal.settings import BalanceSettings
+from pinbal.study.one_push import run_push
 
 # the full models' pitch joints, by name (left, right): the reduction must find them by itself
 PITCH_JOINTS = {
@@ -221,7 +221,7 @@ def test_reproduce_rejects_an_unknown_body():
 
 
 def test_reproduce_plans_tasks_for_a_robot_body():
-    from pinbal.reproduce import tasks_for
+    from pinbal.study.reproduce import tasks_for
 
     assert tasks_for(False, ("four_link", "human")) == [
         ("four_link", 1.0, -1), ("four_link", 1.0, 1), ("four_link", 0.5, -1), ("four_link", 0.5, 1),

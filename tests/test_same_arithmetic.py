@@ -7,8 +7,9 @@ import pinocchio as pin
 import pytest
 from numba import njit
 
-from pinbal.body import load_body
-from pinbal.compiled_chain import (
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
+from pinbal.model.compiled_chain import (
     _motion_transform,
     _plane,
     _times,
@@ -18,9 +19,8 @@ from pinbal.compiled_chain import (
     compiled_chain,
     workspace,
 )
-from pinbal.compiled_contact import complex_chain, contact_rows
-from pinbal.compiled_derivatives import step_jacobians
-from pinbal.problem import BalanceProblem
+from pinbal.model.compiled_contact import complex_chain, contact_rows
+from pinbal.model.compiled_derivatives import step_jacobians
 from pinbal.settings import BUILT_IN_BODIES, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import _shifted_terms, _state_terms
 from pinbal.solvers.boxddp import _finite

@@ -8,11 +8,11 @@ import shutil
 import numpy as np
 import pytest
 
-from pinbal.body import BUILT_IN_BODIES, load_body, urdf_path_of
+from pinbal.control.problem import BalanceProblem
 from pinbal.errors import InputError
-from pinbal.library import grid_pushes
-from pinbal.problem import BalanceProblem
+from pinbal.model.body import BUILT_IN_BODIES, load_body, urdf_path_of
 from pinbal.settings import BODY_SETTINGS, DEFAULT, QUICK, BalanceSettings
+from pinbal.study.library import grid_pushes
 
 
 def test_the_paper_penalises_velocities_on_the_four_link_body_only():

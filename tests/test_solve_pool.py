@@ -1,4 +1,4 @@
-"""``solve_push`` on two processes (``pinbal.solve_pool``) finds the serial plan, bit for bit; the
+"""``solve_push`` on two processes (``pinbal.control.solve_pool``) finds the serial plan, bit for bit; the
 pool's workers return their members in order, pass their errors on (a dead worker's as a PinbalError)
 and stop with the ladder."""
 from __future__ import annotations
@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
+from pinbal.control.optimize import lqr_guess, lqr_plan_guess, solve_push
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.solve_pool import SHARE_AFTER, solve_pool
 from pinbal.errors import PinbalError
-from pinbal.optimize import lqr_guess, lqr_plan_guess, solve_push
-from pinbal.problem import BalanceProblem
-from pinbal.solve_pool import SHARE_AFTER, solve_pool
+from pinbal.model.body import load_body
 from pinbal.solvers.augmented_lagrangian import DEFAULTS, solve_constrained
 from pinbal.solvers.boxddp import Guess
 
@@ -135,10 +135,10 @@ def test_one_job_is_no_pool_and_zero_is_refused():
 
 FIRST_BATCH = """
 import multiprocessing
-from pinbal.body import load_body
-from pinbal.optimize import lqr_guess
-from pinbal.problem import BalanceProblem
-from pinbal.solve_pool import solve_pool
+from pinbal.model.body import load_body
+from pinbal.control.optimize import lqr_guess
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.solve_pool import solve_pool
 from pinbal.solvers.augmented_lagrangian import DEFAULTS
 PENALTY_START = DEFAULTS.penalty_start
 body = load_body("one_link")

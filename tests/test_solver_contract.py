@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.problem import BalanceProblem
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
 from pinbal.solvers.augmented_lagrangian import ConstrainedProblem, _Augmented
 from pinbal.solvers.boxddp import Problem

@@ -9,10 +9,10 @@ import pinocchio as pin
 import pytest
 from lxml import etree
 
-from pinbal.body import load_body, urdf_path_of
-from pinbal.run import run_push
+from pinbal.control.strategy import strategy_of
+from pinbal.model.body import load_body, urdf_path_of
 from pinbal.settings import BalanceSettings
-from pinbal.strategy import strategy_of
+from pinbal.study.one_push import run_push
 
 
 def written(tmp_path, name, text):

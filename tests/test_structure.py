@@ -5,7 +5,7 @@ The import rule: dependencies point one way, solvers <- pinbal <- viz.
 - ``pinbal.solvers`` (solvers/) is generic numerics: it imports nothing of pinbal but itself,
   neither Pinocchio nor ``pinbal.viz``;
 - pinbal's domain (pinbal/) never imports ``pinbal.viz``, except ``pinbal/cli.py`` (its commands)
-  and the figure step of ``pinbal reproduce``, ``pinbal.reproduce.figure_step``;
+  and the figure step of ``pinbal reproduce``, ``pinbal.study.reproduce.figure_step``;
 - ``pinbal.viz`` (viz/) reads pinbal's results and bodies;
 - there is no import cycle among the modules, counting the imports inside functions too (so no
   lazy import hides one).
@@ -27,7 +27,7 @@ PACKAGES = {"pinbal": "pinbal", "solvers": "pinbal.solvers", "viz": "pinbal.viz"
 MAX_LINES = 60
 # functions allowed over MAX_LINES, each with its reason (none today)
 LONG_FUNCTIONS: dict[str, str] = {}
-VIZ_IMPORTERS = {"pinbal.cli": None, "pinbal.reproduce": "figure_step"}  # module: the one function (None: any)
+VIZ_IMPORTERS = {"pinbal.cli": None, "pinbal.study.reproduce": "figure_step"}  # module: the one function (None: any)
 
 
 @dataclass(frozen=True)
@@ -86,8 +86,8 @@ def is_under(name: str, package: str) -> bool:
 
 def test_the_walk_sees_the_known_imports():
     """The walk itself: it finds imports at module level and inside functions, by module."""
-    assert Import("pinbal.run", "pinbal.optimize", None) in ALL_IMPORTS
-    assert Import("pinbal.reproduce", "pinbal.viz.figures", "figure_step") in ALL_IMPORTS
+    assert Import("pinbal.study.one_push", "pinbal.control.optimize", None) in ALL_IMPORTS
+    assert Import("pinbal.study.reproduce", "pinbal.viz.figures", "figure_step") in ALL_IMPORTS
     assert Import("pinbal.solvers.boxddp", "pinbal.solvers.qp", None) in ALL_IMPORTS
     assert {"pinbal.solvers.boxddp", "pinbal.viz.figures", "pinbal.testing.chain_urdf"} <= set(MODULES)
 
@@ -103,7 +103,7 @@ def test_pinbal_imports_viz_only_from_the_cli_and_the_figure_step():
     domain = [i for i in ALL_IMPORTS if not is_under(i.importer, "pinbal.viz") and is_under(i.imported, "pinbal.viz")]
     allowed = [i for i in domain if i.importer in VIZ_IMPORTERS and VIZ_IMPORTERS[i.importer] in (None, i.function)]
     assert domain == allowed
-    assert [i.function for i in domain if i.importer == "pinbal.reproduce"] == ["figure_step"]
+    assert [i.function for i in domain if i.importer == "pinbal.study.reproduce"] == ["figure_step"]
 
 
 def test_no_import_cycle_even_through_imports_inside_functions():
@@ -152,7 +152,7 @@ def loaded_modules(statement: str) -> set[str]:
     return set(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split())
 
 
-@pytest.mark.parametrize("statement", ["import pinbal", "import pinbal.cli", "import pinbal.results"])
+@pytest.mark.parametrize("statement", ["import pinbal", "import pinbal.cli", "import pinbal.files"])
 def test_light_modules_do_not_import_pinocchio(statement):
     assert not {"pinocchio", "numba", "meshcat", "matplotlib"} & loaded_modules(statement)
 
@@ -163,7 +163,7 @@ def test_import_pinbal_loads_no_numpy_and_its_api_resolves():
 
     for name in pinbal.__all__:
         assert getattr(pinbal, name) is not None, name
-    assert pinbal.load_body.__module__ == "pinbal.body" and pinbal.simulate.__name__ == "pinbal.simulate"
+    assert pinbal.load_body.__module__ == "pinbal.model.body" and pinbal.simulate.__name__ == "pinbal.control.simulate"
     with pytest.raises(AttributeError):
         pinbal.no_such_name  # noqa: B018
 
@@ -178,3 +178,22 @@ def test_the_lazy_commands_help_lines_are_the_commands_own():
         assert getattr(importlib.import_module(module), command).get_short_help_str(limit=200) == line
     listing = subprocess.run([sys.executable, "-m", "pinbal.cli", "--help"], capture_output=True, text=True, check=True)
     assert all(name in listing.stdout for name in LAZY_COMMANDS)
+
+
+LAYERS = {  # a package: the packages it may not import (pinbal/'s own modules: any of them)
+    "pinbal.model": ("pinbal.control", "pinbal.study", "pinbal.viz"),
+    "pinbal.control": ("pinbal.study", "pinbal.viz"),
+    "pinbal.study": (),
+}
+SHARED = ("pinbal.engine", "pinbal.errors", "pinbal.files", "pinbal.live_line", "pinbal.settings")
+
+
+def test_the_concepts_are_layered():
+    """pinbal's modules by concept: the shared ones (pinbal/*.py but the CLI) import no concept,
+    the model no controller or study, the controllers no study."""
+    wrong = [i for i in ALL_IMPORTS for package, banned in LAYERS.items()
+             if is_under(i.importer, package) and any(is_under(i.imported, b) for b in banned)]
+    wrong += [i for i in ALL_IMPORTS if i.importer in SHARED and any(is_under(i.imported, p) for p in LAYERS)]
+    assert not wrong
+    top = {m for m in MODULES if m.count(".") == 1 and m.startswith("pinbal.")}
+    assert top == {*SHARED, "pinbal.cli", *LAYERS, "pinbal.solvers", "pinbal.viz", "pinbal.testing"}

@@ -6,8 +6,8 @@ Where pinbal and the paper disagree the test asserts pinbal's number and says so
 import numpy as np
 import pytest
 
-from pinbal.body import load_body
-from pinbal.run import run_push
+from pinbal.model.body import load_body
+from pinbal.study.one_push import run_push
 
 
 def summary(body, push, controller="ddp"):

@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pinbal.body import load_body
-from pinbal.optimize import solve_push
-from pinbal.problem import BalanceProblem
+from pinbal.control.optimize import solve_push
+from pinbal.control.problem import BalanceProblem
+from pinbal.model.body import load_body
 from pinbal.testing.chain_urdf import chain_urdf, random_chain
 from pinbal.testing.transcription import (
     ALL_STARTS,

@@ -15,7 +15,7 @@ from types import SimpleNamespace
 import pytest
 from click.testing import CliRunner
 
-from pinbal.body import urdf_path_of
+from pinbal.model.body import urdf_path_of
 
 TWO_LINK = urdf_path_of("two_link").read_text()
 LIMIT = '<limit lower="-1" upper="1" effort="10" velocity="1"/>'
@@ -208,7 +208,7 @@ def test_urdfdom_messages_on_a_loaded_body_are_one_warning_line(tmp_path):
 
 
 def test_the_template_loads_and_solves_as_printed(tmp_path):
-    from pinbal.body import load_body
+    from pinbal.model.body import load_body
 
     printed = pinbal("template")
     assert printed.returncode == 0 and printed.stderr == ""
@@ -243,7 +243,7 @@ def test_unreadable_file(tmp_path):
 
 def test_unreadable_file_in_process(tmp_path, monkeypatch):
     """The same check where the tests run as root (which reads any file): opening fails."""
-    import pinbal.urdf_check as urdf_check
+    import pinbal.model.urdf_check as urdf_check
     from pinbal.errors import InputError
 
     urdf = tmp_path / "body.urdf"
@@ -267,7 +267,7 @@ def test_debug_shows_the_traceback(tmp_path):
 
 
 def test_the_paper_bodies_still_load():
-    from pinbal.body import BUILT_IN_BODIES, load_body
+    from pinbal.model.body import BUILT_IN_BODIES, load_body
 
     for name in BUILT_IN_BODIES:
         assert load_body(name).nq == {"one_link": 1, "two_link": 2, "four_link": 4}[name]
@@ -276,7 +276,7 @@ def test_the_paper_bodies_still_load():
 def test_a_non_converged_solve_is_a_warning_not_an_error(monkeypatch):
     """The final DDP solve hit a cap: the summary is printed, then one warning line; status 0."""
     import pinbal.cli as cli
-    import pinbal.run
+    import pinbal.study.one_push
 
     summary = {"body": "two_link", "controller": "ddp", "push": 5.0, "foot_scale": 1.0, "falls": False,
                "strategy": "ankle", "cost": 1.0, "joints": ["ankle", "hip"], "q_min": [0, 0], "q_max": [0, 0],
@@ -284,7 +284,7 @@ def test_a_non_converged_solve_is_a_warning_not_an_error(monkeypatch):
                "converged": False, "solver_reason": "iteration limit",
                "stop_impulse": 0.0, "stops_reached": []}
     run = SimpleNamespace(summary=SimpleNamespace(as_dict=lambda: summary))
-    monkeypatch.setattr(pinbal.run, "run_push", lambda *a, **k: run)  # the command imports it when it runs
+    monkeypatch.setattr(pinbal.study.one_push, "run_push", lambda *a, **k: run)  # the command imports it when it runs
     result = CliRunner().invoke(cli.cli, ["solve", "--quiet"])  # click >= 8.2: stderr kept apart
     assert result.exit_code == 0, result.output
     assert "two_link (ddp), push +5 N s" in result.stdout

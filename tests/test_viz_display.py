@@ -10,7 +10,7 @@ import pytest
 from test_viz_replay import run_replay, scene_commands
 
 import pinbal
-from pinbal.run import save_run
+from pinbal.study.one_push import save_run
 from pinbal.viz.display import result_of
 
 TITLE = "two_link: +15 N s, full foot, lqr: balances, ankle strategy"

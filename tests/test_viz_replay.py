@@ -25,11 +25,11 @@ import pytest
 import umsgpack
 from click.testing import CliRunner
 
-from pinbal.body import load_body, urdf_path_of
 from pinbal.cli import cli
-from pinbal.reproduce import run_task, task_dir
+from pinbal.model.body import load_body, urdf_path_of
 from pinbal.settings import BalanceSettings
-from pinbal.trajectory_file import read_trajectory, write_trajectory
+from pinbal.study.reproduce import run_task, task_dir
+from pinbal.study.trajectory_file import read_trajectory, write_trajectory
 from pinbal.viz.command import replay
 from pinbal.viz.replay import (
     FOOT_BOTTOM,
@@ -60,7 +60,7 @@ LEAN = {"one_link": [-0.1], "two_link": [-0.1, -0.5], "four_link": [-0.1, 0.4, -
 
 
 def write_result(directory: Path, body: str = "two_link", push: float = 10.0, /, **replaced) -> Path:
-    """A result as `pinbal solve --out DIR` writes it (pinbal.trajectory_file): the body leans
+    """A result as `pinbal solve --out DIR` writes it (pinbal.study.trajectory_file): the body leans
     forward and comes back in 4 s, under controller "ddp".
 
     Keyword arguments replace (or, given None, remove) arrays of trajectory.npz after writing.

@@ -5,7 +5,7 @@
     pinbal.save_html(run, "two20.html")
     replay = pinbal.show(run)        # replay.url; replay.close() stops its server
 
-Both take a ``pinbal.run.Run`` or what ``pinbal solve --out`` saved (its folder or trajectory.npz),
+Both take a ``pinbal.study.one_push.Run`` or what ``pinbal solve --out`` saved (its folder or trajectory.npz),
 and draw the page of ``pinbal replay``: the replay, the strobe's copies every ``strobe`` seconds
 (0: none), the title with the verdict, the legend and the scale.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import meshcat
 
-from pinbal.run import Run
+from pinbal.study.one_push import Run
 from pinbal.viz.overlay import Page
 from pinbal.viz.replay import Result, link_colours, load_result, prepare_scene, show_replay, side_view
 from pinbal.viz.server import MeshcatServer, meshcat_server, write_static_html

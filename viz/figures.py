@@ -19,10 +19,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
-from pinbal.body import load_body  # noqa: E402
-from pinbal.results import atomic_write, body_label, task_dir  # noqa: E402
-from pinbal.results import push_name as _push_name  # noqa: E402
-from pinbal.rows import select_rows  # noqa: E402
+from pinbal.files import atomic_write  # noqa: E402
+from pinbal.model.body import load_body  # noqa: E402
+from pinbal.study.layout import body_label, task_dir  # noqa: E402
+from pinbal.study.layout import push_name as _push_name  # noqa: E402
+from pinbal.study.rows import select_rows  # noqa: E402
 from pinbal.viz.strobe import write_strobe_html  # noqa: E402
 
 STROBE_SECONDS = 0.25

@@ -23,9 +23,9 @@ from lxml import etree
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
-from pinbal.body import Body, load_body
 from pinbal.errors import InputError
-from pinbal.trajectory_file import read_trajectory
+from pinbal.model.body import Body, load_body
+from pinbal.study.trajectory_file import read_trajectory
 from pinbal.viz.overlay import Clock, Page
 
 TRAJECTORY_FILE = "trajectory.npz"

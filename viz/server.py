@@ -34,7 +34,7 @@ from meshcat.servers.zmqserver import (
 )
 
 from pinbal.errors import InputError
-from pinbal.results import atomic_write
+from pinbal.files import atomic_write
 
 HOST = "127.0.0.1"
 

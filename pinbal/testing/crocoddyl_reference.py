@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pinbal.problem import BalanceProblem
+from pinbal.control.problem import BalanceProblem
 from pinbal.testing import require
 
 crocoddyl = require("crocoddyl")

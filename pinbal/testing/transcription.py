@@ -1,6 +1,6 @@
 """An independent oracle for the balance problem: a direct transcription solved by CasADi + IPOPT.
 
-The same problem as ``pinbal.problem.BalanceProblem`` (read from its objects), written without any
+The same problem as ``pinbal.control.problem.BalanceProblem`` (read from its objects), written without any
 of pinbal's numerics:
 
     min  J = sum_{i=0}^{N-1} (x_i'Q x_i + u_i'R u_i) + x_N'P x_N
@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pinbal.problem import BalanceProblem
-from pinbal.simulate import falls
+from pinbal.control.problem import BalanceProblem
+from pinbal.control.simulate import falls
 from pinbal.testing import require
 
 ca = require("casadi")
@@ -210,7 +210,7 @@ class TranscriptionResult:
     defect: float
     wall_time: float  # s, building the NLP included
     start: str  # the initial guess's name
-    falls: bool  # pinbal.simulate.falls on xs
+    falls: bool  # pinbal.control.simulate.falls on xs
 
 
 def solve_transcription(
