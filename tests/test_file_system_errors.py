@@ -8,7 +8,7 @@ import sys
 import pytest
 from click.testing import CliRunner
 
-from pinbal import results
+from pinbal import files
 from pinbal.cli import _command
 from pinbal.errors import FileSystemError
 from pinbal.files import atomic_write
@@ -53,7 +53,7 @@ def test_an_unwritable_folder_names_the_folder_that_refused(tmp_path, monkeypatc
     def refuse(self, *args, **kwargs):
         raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
 
-    monkeypatch.setattr(results.Path, "mkdir", refuse)
+    monkeypatch.setattr(files.Path, "mkdir", refuse)
     with pytest.raises(FileSystemError) as caught:
         atomic_write(tmp_path / "deep" / "x.json", lambda tmp: tmp.write_text("{}"))
     assert str(caught.value) == f"cannot write {tmp_path / 'deep' / 'x.json'}: Permission denied ({tmp_path / 'deep'})"
@@ -75,7 +75,7 @@ def test_a_full_disk_under_the_summary_is_one_error_naming_it(tmp_path, monkeypa
     def no_space(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(results.os, "replace", no_space)
+    monkeypatch.setattr(files.os, "replace", no_space)
     from pinbal.cli import cli
 
     result = CliRunner().invoke(cli, ["lqr", "--body", "one_link", "--push", "2.5", "--horizon", "1", "--quiet",
