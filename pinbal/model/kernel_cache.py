@@ -45,11 +45,12 @@ GROUPS = {  # name (pinbal warmup's): what the notice calls its kernels' work
     "contact": "contact support",  # its rows, the projected rollout, the general QP
 }
 KINDS = {3: "planar chains", 6: "non-planar chains, as the humanoids'", 0: "any chain"}  # by the chain's plane
-# Compile time of each group and chain kind, s, on an idle core (numba compiles on one): the CPU time of each
-# in ``pinbal warmup`` from an empty cache (6.4 CPU-minutes in all, on an AMD EPYC virtual machine); on 2
-# cores shared with other work (load average 3-7) the wall time was up to BUSY times that.
-SECONDS = {("dynamics", 3): 25.0, ("derivatives", 3): 40.0, ("contact", 3): 115.0, ("dynamics", 6): 25.0,
-           ("derivatives", 6): 40.0, ("contact", 6): 115.0, ("box-DDP", 0): 20.0, ("contact", 0): 20.0}
+# Compile time of each group and chain kind, s (numba compiles on one core): the CPU time of each in
+# ``pinbal warmup`` from an empty cache on an idle 2-core AMD EPYC virtual machine (3.4 CPU-minutes in all;
+# the wall time the same); on 2 cores shared with other work (load average 3-7) a first run took up to BUSY
+# times that (bench/first_run.sh measures both).
+SECONDS = {("dynamics", 3): 11.0, ("derivatives", 3): 16.0, ("contact", 3): 70.0, ("dynamics", 6): 12.0,
+           ("derivatives", 6): 18.0, ("contact", 6): 60.0, ("box-DDP", 0): 11.0, ("contact", 0): 7.0}
 BUSY = 2.5
 
 
