@@ -9,6 +9,7 @@ import pytest
 from pinbal.control.optimize import lqr_guess
 from pinbal.control.problem import BalanceProblem
 from pinbal.model.body import load_body
+from pinbal.model.compiled_chain import ClosedLoop
 from pinbal.model.compiled_contact import constrained_rollout, rows_at
 from pinbal.model.contact import Contact
 from pinbal.settings import BUILT_IN_BODIES, BalanceSettings
@@ -107,8 +108,8 @@ def test_the_compiled_loop_resumes_at_a_knot_with_its_control_given():
     problem = BalanceProblem(load_body("two_link"), 12.5, CONTACT)
     n, steps, k = problem.body.nq, problem.horizon, 7
     K = np.ascontiguousarray(np.broadcast_to(-problem.lqr.gain, (steps, n, 2 * n)))
-    args = (problem.contact.compiled, problem.dt, problem.x0, np.zeros((steps, n)), K,
-            np.zeros((steps + 1, 2 * n)), np.zeros((steps, 2 * n)), problem.u_lower, problem.u_upper)
+    args = (problem.contact.compiled, problem.dt, ClosedLoop(problem.x0, np.zeros((steps, n)), K,
+            np.zeros((steps + 1, 2 * n)), np.zeros((steps, 2 * n)), problem.u_lower, problem.u_upper))
     xs, us = np.empty((steps + 1, 2 * n)), np.empty((steps, n))
     assert constrained_rollout(*args, xs, us, 0, False) == -1
     resumed_xs, resumed_us = np.full_like(xs, np.nan), np.full_like(us, np.nan)

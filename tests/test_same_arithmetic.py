@@ -10,6 +10,7 @@ from numba import njit
 from pinbal.control.problem import BalanceProblem
 from pinbal.model.body import load_body
 from pinbal.model.compiled_chain import (
+    ClosedLoop,
     _motion_transform,
     _plane,
     _times,
@@ -80,7 +81,7 @@ def _kernels(chain, contact, xs, us, gains, offsets, dt=0.01):
         aba(chain, xs[k, :n], xs[k, n:], us[k], work, qdd[k])
     rolled = np.empty((count + 1, 2 * n)), np.empty((count, n))
     limit = np.full(n, 200.0)
-    closed_loop_rollout(chain, dt, xs[0], us, gains, xs[:-1], offsets, -limit, limit, *rolled)
+    closed_loop_rollout(chain, dt, ClosedLoop(xs[0], us, gains, xs[:-1], offsets, -limit, limit), *rolled)
     fx, fu = np.empty((count, 2 * n, 2 * n)), np.empty((count, 2 * n, n))
     step_jacobians(chain, dt, xs[:-1], us, fx, fu)
     m = len(contact[3])

@@ -26,6 +26,7 @@ joints, and only after the compiled ABA agrees with ``pinocchio.aba`` at random 
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -119,21 +120,51 @@ def largest_mismatch(model: pin.Model, chain: tuple, rng: np.random.Generator, s
     unbounded = np.full(n, np.inf)
     for q, v, tau in random_states(model, rng, states):
         reference = np.asarray(pin.aba(model, data, q, v, tau))
-        closed_loop_rollout(chain, 1.0, np.concatenate((q, v)), tau.reshape(1, n).copy(), gains, zero, zero,
-                            -unbounded, unbounded, xs, us)
+        plan = ClosedLoop(np.concatenate((q, v)), tau.reshape(1, n).copy(), gains, zero, zero, -unbounded, unbounded)
+        closed_loop_rollout(chain, 1.0, plan, xs, us)
         qdd = xs[1, n:] - v
         worst = max(worst, float(np.max(np.abs(qdd - reference)) / (1.0 + np.max(np.abs(reference)))))
     return worst
 
 
+class Workspace(NamedTuple):
+    """ABA's work arrays for n joints (the module docstring's names), float or complex: per joint,
+    then Ia, h, pa of the joint at hand and two scratch arrays."""
+
+    X: np.ndarray  # (n, 6, 6) motion transforms
+    vel: np.ndarray  # (n, 6) v
+    bias: np.ndarray  # (n, 6) c
+    IA: np.ndarray  # (n, 6, 6)
+    pA: np.ndarray  # (n, 6)
+    U: np.ndarray  # (n, 6)
+    D: np.ndarray  # (n,)
+    u: np.ndarray  # (n,)
+    acc: np.ndarray  # (n, 6) a
+    Ia: np.ndarray  # (6, 6)
+    h: np.ndarray  # (6,)
+    pa: np.ndarray  # (6,)
+    square: np.ndarray  # (6, 6) scratch
+    scratch: np.ndarray  # (6,) scratch
+
+
+class ClosedLoop(NamedTuple):
+    """A closed-loop rollout's inputs (``closed_loop_rollout``), N knots, n joints, C-contiguous floats."""
+
+    x0: np.ndarray  # (2n,) the first state
+    u_ff: np.ndarray  # (N, n) feed-forward controls
+    K: np.ndarray  # (N, n, 2n) feedback gains
+    xs_ref: np.ndarray  # (N, 2n), or more rows: the states the feedback acts about
+    offsets: np.ndarray  # (N, 2n) subtracted from each step (the gaps' share kept)
+    lower: np.ndarray  # (n,) the controls' box
+    upper: np.ndarray  # (n,)
+
+
 @njit(cache=True)
 def workspace(n):
-    """ABA's work arrays for n joints: X, v, c, IA, pA, U, D, u, a (per joint), then Ia, a 6-vector,
-    pa, a 6 x 6 scratch and a 6-vector scratch; zeros (the components a planar chain's kernels leave
-    out stay zero)."""
-    return (np.zeros((n, 6, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6)),
-            np.zeros((n, 6)), np.zeros(n), np.zeros(n), np.zeros((n, 6)), np.zeros((6, 6)), np.zeros(6),
-            np.zeros(6), np.zeros((6, 6)), np.zeros(6))
+    """``Workspace`` of n joints, zeros (the components a planar chain's kernels leave out stay zero)."""
+    return Workspace(np.zeros((n, 6, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6)),
+                     np.zeros((n, 6)), np.zeros(n), np.zeros(n), np.zeros((n, 6)), np.zeros((6, 6)), np.zeros(6),
+                     np.zeros(6), np.zeros((6, 6)), np.zeros(6))
 
 
 @njit(cache=True, inline="always")
@@ -214,8 +245,9 @@ def _add_congruence(X, Ia, out, work, plane):
 
 
 @njit(cache=True, inline="always")
-def _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch):
-    """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring)."""
+def _root_to_tips(chain, q, v, work):
+    """Pass 1: X_i, v_i, c_i, IA_i = I_i, pA_i = v_i x* I_i v_i (module docstring), into ``work``."""
+    X, vel, bias, IA, pA, h, scratch = work.X, work.vel, work.bias, work.IA, work.pA, work.h, work.scratch
     parents, rotations, translations, axes, inertias, plane = chain[0], chain[1], chain[2], chain[3], chain[4], chain[7]
     for i in range(len(q)):
         _motion_transform(rotations[i], translations[i], axes[i], q[i], X[i])
@@ -241,8 +273,10 @@ def _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch):
 
 
 @njit(cache=True, inline="always")
-def _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square):
-    """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring); h, square: scratch."""
+def _tips_to_root(chain, tau, work):
+    """Pass 2: U_i, D_i, u_i, and IA, pA of each parent (module docstring), into ``work``."""
+    X, bias, IA, pA, U, D, u = work.X, work.bias, work.IA, work.pA, work.U, work.D, work.u
+    Ia, h, pa, square = work.Ia, work.h, work.pa, work.square
     parents, axes, armature, plane = chain[0], chain[3], chain[5], chain[7]
     for i in range(len(tau) - 1, -1, -1):
         a = axes[i]
@@ -268,17 +302,10 @@ def _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square):
 @njit(cache=True, inline="always")
 def aba(chain, q, v, tau, work, qdd):
     """qdd = ABA(q, v, tau) into qdd (the module docstring); ``work`` from ``workspace(n)``."""
-    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = work
-    _articulated(chain, q, v, tau, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch)
-
-
-@njit(cache=True, inline="always")
-def _articulated(chain, q, v, tau, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch):
-    """``aba`` on the arrays of ``workspace(n)`` unpacked: a kernel's loop over knots unpacks them
-    once (a tuple unpacked at every knot costs numba reference counts there)."""
     parents, axes, base, plane = chain[0], chain[3], chain[6], chain[7]
-    _root_to_tips(chain, q, v, X, vel, bias, IA, pA, h, scratch)
-    _tips_to_root(chain, tau, X, bias, IA, pA, U, D, u, Ia, h, pa, square)
+    X, bias, U, u, D, acc = work.X, work.bias, work.U, work.u, work.D, work.acc
+    _root_to_tips(chain, q, v, work)
+    _tips_to_root(chain, tau, work)
     for i in range(len(q)):
         if parents[i] < 0:
             _transform(X[i], base, acc[i], False, plane)
@@ -304,8 +331,10 @@ def _clip(u, lower, upper):
 
 
 @njit(cache=True, inline="always")
-def feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us):
-    """us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper) into us[i]; dx: a 2n work vector."""
+def feedback_control(i, plan, xs, dx, us):
+    """us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper) into us[i] (``plan``: a ``ClosedLoop``);
+    dx: a 2n work vector."""
+    u_ff, K, xs_ref, lower, upper = plan.u_ff, plan.K, plan.xs_ref, plan.lower, plan.upper
     for j in range(len(dx)):
         dx[j] = xs[i, j] - xs_ref[i, j]
     for a in range(len(lower)):
@@ -316,13 +345,11 @@ def feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us):
 
 
 @njit(cache=True, inline="always")
-def euler_step(i, chain, dt, xs, us, offsets, target, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
-               scratch):
+def euler_step(i, chain, dt, xs, us, offsets, target, qdd, work):
     """target_{i+1} = the Euler step v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+ from xs_i, less offsets_i
-    (on the arrays of ``workspace`` unpacked, as ``_articulated``)."""
+    (qdd, work: ``aba``'s)."""
     n = len(qdd)
-    _articulated(chain, xs[i, :n], xs[i, n:], us[i], qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
-                 scratch)
+    aba(chain, xs[i, :n], xs[i, n:], us[i], work, qdd)
     for j in range(n):
         v_next = xs[i, n + j] + dt * qdd[j]
         target[i + 1, n + j] = v_next - offsets[i, n + j]
@@ -330,15 +357,14 @@ def euler_step(i, chain, dt, xs, us, offsets, target, qdd, X, vel, bias, IA, pA,
 
 
 @njit(cache=True)
-def closed_loop_rollout(chain, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, xs, us):
+def closed_loop_rollout(chain, dt, plan, xs, us):
     """From xs_0 = x0: us_i = clip(u_ff_i + K_i (xs_i - xs_ref_i), lower, upper), then the Euler step
-    v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+, less offsets_i, into xs_{i+1}."""
-    n = len(lower)
+    v+ = v + dt ABA(q, v, us_i), q+ = q + dt v+, less offsets_i, into xs_{i+1} (``plan``: a ``ClosedLoop``)."""
+    n = len(plan.lower)
     qdd, dx = np.empty(n), np.empty(2 * n)
-    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = workspace(n)
+    work = workspace(n)
     for j in range(2 * n):
-        xs[0, j] = x0[j]
-    for i in range(len(u_ff)):
-        feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
-        euler_step(i, chain, dt, xs, us, offsets, xs, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
-                   scratch)
+        xs[0, j] = plan.x0[j]
+    for i in range(len(plan.u_ff)):
+        feedback_control(i, plan, xs, dx, us)
+        euler_step(i, chain, dt, xs, us, plan.offsets, xs, qdd, work)

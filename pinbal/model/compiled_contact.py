@@ -29,7 +29,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pinbal.model.compiled_chain import aba, checked_once, compiled_chain, euler_step, feedback_control, workspace
+from pinbal.model.compiled_chain import (
+    ClosedLoop,
+    Workspace,
+    aba,
+    checked_once,
+    compiled_chain,
+    euler_step,
+    feedback_control,
+    workspace,
+)
 from pinbal.solvers.qp import project, project_by_enumeration
 
 STEP = 1e-30  # the complex step h
@@ -72,9 +81,9 @@ def rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper) -> tuple[np.
     """xs (N+1, 2n), us (N, n) of ``constrained_rollout``, the knots it leaves undecided projected by
     ``pinbal.solvers.qp.project`` (NaN where no control meets the rows, as box-DDP's ``_feasible``)."""
     xs, us = np.empty((len(u_ff) + 1, len(x0))), np.empty((len(u_ff), len(lower)))
-    floats = [np.ascontiguousarray(a, dtype=float) for a in (x0, u_ff, K, xs_ref, offsets, lower, upper)]
+    plan = ClosedLoop(*(np.ascontiguousarray(a, dtype=float) for a in (x0, u_ff, K, xs_ref, offsets, lower, upper)))
     start, given = 0, False
-    while (knot := constrained_rollout(arrays, dt, *floats, xs, us, start, given)) >= 0:
+    while (knot := constrained_rollout(arrays, dt, plan, xs, us, start, given)) >= 0:
         C, d = constraint_at(arrays, xs[knot])
         try:
             us[knot] = project(us[knot], lower, upper, C, d)
@@ -111,9 +120,9 @@ def _workspaces(n):
     and the perturbed (q, v, tau); for the linear form, ``workspace(n)``, its qdd, a zero tau, A (3, n),
     b (3,), and the unit-torque sweep's pA (n, 6), a (n, 6), u (n,), pa (6,), f (6,) and w (3,)."""
     w, c = workspace(n), np.complex128
-    aba_work = (w[0].astype(c), w[1].astype(c), w[2].astype(c), w[3].astype(c), w[4].astype(c), w[5].astype(c),
-                w[6].astype(c), w[7].astype(c), w[8].astype(c), w[9].astype(c), w[10].astype(c), w[11].astype(c),
-                w[12].astype(c), w[13].astype(c))
+    aba_work = Workspace(w[0].astype(c), w[1].astype(c), w[2].astype(c), w[3].astype(c), w[4].astype(c),
+                         w[5].astype(c), w[6].astype(c), w[7].astype(c), w[8].astype(c), w[9].astype(c),
+                         w[10].astype(c), w[11].astype(c), w[12].astype(c), w[13].astype(c))
     complex_step = (aba_work, np.empty(n, dtype=c), np.empty(3, dtype=c), np.empty(n, dtype=c),
                     np.empty(n, dtype=c), np.empty(n, dtype=c))
     linear = (workspace(n), np.empty(n), np.zeros(n), np.empty((3, n)), np.empty(3), np.empty((n, 6)),
@@ -140,7 +149,7 @@ def _ground_wrench(X, IA, pA, acc, f, w):
 def _wrench(chain, work, qdd, q, v, tau, w):
     """w = (Fx, Fz, My) at (q, v, tau), real or complex, from ABA's f_1 = IA_1 a_1 + pA_1."""
     aba(chain, q, v, tau, work, qdd)
-    _ground_wrench(work[0][0], work[3][0], work[4][0], work[8][0], work[13], w)  # work[13]: ABA's scratch
+    _ground_wrench(work.X[0], work.IA[0], work.pA[0], work.acc[0], work.scratch, w)
 
 
 @njit(cache=True)
@@ -150,7 +159,7 @@ def _unit_torque_wrench(chain, work, j, sweep, w):
     pA_p += X_i'(pA_i + U_i u_i / D_i); root to tips a_i = X_i a_p + S_i qdd_i with
     qdd_i = (u_i - U_i'X_i a_p) / D_i; then f_1 = IA_1 a_1 + pA_1. sweep: (pA, a, u, pa, f)."""
     parents, axes = chain[0], chain[3]
-    X, IA, U, D = work[0], work[3], work[5], work[6]
+    X, IA, U, D = work.X, work.IA, work.U, work.D
     pA, acc, u, pa, f = sweep
     n = len(D)
     pA[:] = 0.0
@@ -255,21 +264,22 @@ def _feasible_into(arrays, x, u, lower, upper, linear, C, d):
 
 
 @njit(cache=True)
-def constrained_rollout(arrays, dt, x0, u_ff, K, xs_ref, offsets, lower, upper, xs, us, start, given):
-    """``pinbal.model.compiled_chain.closed_loop_rollout`` with each clipped control projected onto the contact
-    (``_feasible_into``), from knot ``start`` (xs[start] set, and us[start] too when ``given``): -1 when
-    done, else the first knot whose projection is undecided (its clipped control in us), for the caller."""
+def constrained_rollout(arrays, dt, plan, xs, us, start, given):
+    """``pinbal.model.compiled_chain.closed_loop_rollout`` (``plan``: its ``ClosedLoop``) with each clipped
+    control projected onto the contact (``_feasible_into``), from knot ``start`` (xs[start] set, and
+    us[start] too when ``given``): -1 when done, else the first knot whose projection is undecided (its
+    clipped control in us), for the caller."""
+    lower, upper = plan.lower, plan.upper
     n, m = len(lower), len(arrays[3])
     qdd, dx, linear = np.empty(n), np.empty(2 * n), _workspaces(n)[1]
-    X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square, scratch = workspace(n)
+    work = workspace(n)
     C, d = np.empty((m, n)), np.empty(m)
     if start == 0:
-        xs[0] = x0
-    for i in range(start, len(u_ff)):
+        xs[0] = plan.x0
+    for i in range(start, len(plan.u_ff)):
         if not (given and i == start):
-            feedback_control(i, u_ff, K, xs, xs_ref, lower, upper, dx, us)
+            feedback_control(i, plan, xs, dx, us)
             if not _feasible_into(arrays, xs[i], us[i], lower, upper, linear, C, d):
                 return i
-        euler_step(i, arrays[0], dt, xs, us, offsets, xs, qdd, X, vel, bias, IA, pA, U, D, u, acc, Ia, h, pa, square,
-                   scratch)
+        euler_step(i, arrays[0], dt, xs, us, plan.offsets, xs, qdd, work)
     return -1

@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinbal.model.body import Body
-from pinbal.model.compiled_chain import closed_loop_rollout, compiled_chain
+from pinbal.model.compiled_chain import ClosedLoop, closed_loop_rollout, compiled_chain
 from pinbal.model.compiled_derivatives import compiled_derivatives, step_jacobians
 from pinbal.model.joint_stops import JointStops
 from pinbal.settings import TIME_STEP
@@ -64,8 +64,8 @@ class Dynamics:
         """Compiled: from x_0 = x0, u_i = clip(u_ff_i + K_i (x_i - xs_ref_i), lower, upper) and
         x_{i+1} = step(x_i, u_i) - offsets_i; returns xs (N+1, 2n), us (N, n)."""
         xs, us = np.empty((len(u_ff) + 1, 2 * self.n)), np.empty((len(u_ff), self.n))
-        as_floats = [np.ascontiguousarray(a, dtype=float) for a in (x0, u_ff, K, xs_ref, offsets, lower, upper)]
-        closed_loop_rollout(self._chain, self.dt, *as_floats, xs, us)
+        plan = ClosedLoop(*(np.ascontiguousarray(a, dtype=float) for a in (x0, u_ff, K, xs_ref, offsets, lower, upper)))
+        closed_loop_rollout(self._chain, self.dt, plan, xs, us)
         return xs, us
 
     def steps(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:

@@ -89,10 +89,13 @@ def entries_of(chain_type, contact_type) -> list[Entry]:
     arrays' (of ``pinbal.model.compiled_contact``; None: no compiled contact rows); the chain-free ones with
     kind 0. Each signature is the one the calling code's arrays have (tests/test_kernel_cache.py runs the
     commands' solves and finds no other)."""
+    from pinbal.model.compiled_chain import ClosedLoop
+
     kind = chain_type.types[7].count if chain_type is not None else 0
     chained, contact = "pinbal.model.compiled_chain", "pinbal.model.compiled_contact"
+    plan = types.NamedTuple((V, M, T, M, M, V, V), ClosedLoop)  # x0, u_ff, K, xs_ref, offsets, lower, upper
     entries = [] if chain_type is None else [
-        Entry("dynamics", chained, "closed_loop_rollout", (chain_type, F, V, M, T, M, M, V, V, M, M), kind),
+        Entry("dynamics", chained, "closed_loop_rollout", (chain_type, F, plan, M, M), kind),
         Entry("derivatives", "pinbal.model.compiled_derivatives", "aba_derivatives", (chain_type, M, M, T, T, T), kind),
         Entry("derivatives", "pinbal.model.compiled_derivatives", "step_jacobians", (chain_type, F, M, M, T, T), kind),
     ]
@@ -100,7 +103,7 @@ def entries_of(chain_type, contact_type) -> list[Entry]:
         entries += [
             Entry("contact", contact, "contact_rows", (contact_type, M, M, T, M, T), kind, supports=CONTACT),
             Entry("contact", contact, "constraint_rows", (contact_type, V, M, V), kind, supports=CONTACT),
-            Entry("contact", contact, "constrained_rollout", (contact_type, F, V, M, T, M, M, V, V, M, M, N, B), kind,
+            Entry("contact", contact, "constrained_rollout", (contact_type, F, plan, M, M, N, B), kind,
                   DDP, CONTACT),
         ]
     return entries
