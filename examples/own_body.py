@@ -55,8 +55,9 @@ def main(folder: Path) -> None:
           f"torque limits {body.tau_limit.tolist()} N m")
     for controller in ("lqr", "ddp"):
         summary = pinbal.run_push(body, PUSH, controller).summary
-        print(f"{controller}: push {PUSH:+g} N s {'falls' if summary.falls else 'balances'}, "
-              f"{summary.strategy} strategy, cost {summary.cost:.4f}")
+        verdict = ("FALLS (its cost is not comparable)" if summary.falls
+                   else f"balances, {summary.strategy} strategy, cost {summary.cost:.4f}")
+        print(f"{controller}: push {PUSH:+g} N s {verdict}")
 
 
 if __name__ == "__main__":
