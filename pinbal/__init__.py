@@ -13,6 +13,8 @@ The public API, imported on first use (``import pinbal`` stays fast)::
 - ``BalanceSettings``: step, horizon, weights, grid, budgets (``pinbal.settings``);
 - ``BalanceProblem``: the optimal control problem of one push (``pinbal.control.problem``);
 - ``solve_push``: its cheapest balance by continuation (``pinbal.control.optimize``);
+- ``Report``: what a solve reports as it goes, its rungs' lines and the live status, for
+  ``solve_push`` and ``run_push`` (``report=pinbal.Report(line=print)``);
 - ``run_push``: solve (or not, ``"lqr"``), simulate the closed loop, summarise (``pinbal.study.one_push``);
 - ``save_html`` and ``show``: a run's replay page, written to a file that plays offline or served
   on 127.0.0.1 (``pinbal.viz.display``);
@@ -29,6 +31,7 @@ _API = {  # name: the module that defines it
     "BalanceSettings": "pinbal.settings",
     "BalanceProblem": "pinbal.control.problem",
     "solve_push": "pinbal.control.optimize",
+    "Report": "pinbal.control.optimize",
     "run_push": "pinbal.study.one_push",
     "save_html": "pinbal.viz.display",
     "show": "pinbal.viz.display",

@@ -110,6 +110,7 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
     with _collections_paused():  # Pinocchio, numba and scipy: imported when a command runs
         from threadpoolctl import threadpool_limits
 
+        from pinbal.control.optimize import Report
         from pinbal.files import write_json
         from pinbal.live_line import LiveLine
         from pinbal.model.body import load_body
@@ -127,8 +128,8 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         if not quiet:
             _notice_compiles([body], [controller], support)
         with LiveLine() as live, threadpool_limits(1):  # BLAS threads only slow the tiny matrices down
-            progress = None if quiet else live.line
-            run = run_push(body, push, controller, settings, progress, None if quiet else live.status, jobs)
+            report = Report() if quiet else Report(line=live.line, status=live.status)
+            run = run_push(body, push, controller, settings, report, jobs)
     except (PinbalError, SolverError) as error:
         if debug:
             traceback.print_exc()

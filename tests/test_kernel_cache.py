@@ -145,7 +145,7 @@ WORKLOADS = textwrap.dedent("""
     for support in ("box", "contact"):
         settings = BalanceSettings(horizon=1.0, support=support)
         for controller in ("ddp", "lqr"):
-            run_push(body, 20.0, controller, settings, None, None, 2 if controller == "ddp" else 1)
+            run_push(body, 20.0, controller, settings, jobs=2 if controller == "ddp" else 1)
     solve_box_qp_proxsuite(np.eye(2), np.array([5.0, -5.0]), -np.ones(2), np.ones(2))  # the proxsuite knots' polish
     project(np.array([2.0, 0.0]), -np.ones(2), np.ones(2), np.array([[1.0, 1.0]]), np.array([0.5]))
     print(json.dumps(sorted(name for name, d in dispatchers.items() if len(d.overloads) > before[name])))

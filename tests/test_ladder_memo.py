@@ -14,7 +14,7 @@ def test_a_push_solved_again_after_a_halving_keeps_its_plan_with_fewer_solves(mo
     three screens of each attempt but the first are the memo's."""
     body = load_body("one_link", 0.5)
     rungs = []
-    memoized = solve_push(body, 10.0, progress=rungs.append)
+    memoized = solve_push(body, 10.0, report=optimize.Report(line=rungs.append))
     assert sum("halving the step" in line for line in rungs) == 3
     best_of = optimize.best_of
     monkeypatch.setattr(optimize, "best_of", lambda *args, memo=None, **options: best_of(*args, **options))

@@ -7,7 +7,7 @@ import re
 from click.testing import CliRunner
 
 from pinbal.cli import cli
-from pinbal.control.optimize import solve_push
+from pinbal.control.optimize import Report, solve_push
 from pinbal.live_line import LiveLine
 from pinbal.model.body import load_body
 
@@ -19,7 +19,7 @@ class _Terminal(io.StringIO):
 
 def test_status_lines_name_the_rung_the_guess_the_iteration_and_the_cost():
     status, lines = [], []
-    solve_push(load_body("two_link"), 5.0, progress=lines.append, live=status.append)
+    solve_push(load_body("two_link"), 5.0, report=Report(line=lines.append, status=status.append))
     pattern = re.compile(r"^\+(2\.500|5\.000) N s \(rung (1|2)/2\): (screening|refining) the .+ guess.*, "
                          r"iteration \d+, cost \d+\.\d{4}, \d+\.\d s$")
     assert status and all(pattern.match(text) for text in status), status[:3]

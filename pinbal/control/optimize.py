@@ -438,17 +438,16 @@ def ladder_solutions(
 
 
 def solve_push(
-    body: Body, push: float, settings: BalanceSettings = DEFAULT, progress: Callable[[str], None] | None = None,
-    live: Callable[[str], None] | None = None, jobs: int = 1,
+    body: Body, push: float, settings: BalanceSettings = DEFAULT, report: Report = SILENT, jobs: int = 1,
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
     (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``;
-    ``progress`` and ``live`` its ``Report``'s line and status), on ``jobs`` processes (``pinbal.control.solve_pool``: the same
-    plan as on one). Only the last rung's plan is polished (``shift_polish``): the rungs below
+    ``report`` gets its lines and live status), on ``jobs`` processes (``pinbal.control.solve_pool``:
+    the same plan as on one). Only the last rung's plan is polished (``shift_polish``): the rungs below
     it pass on their unpolished plans anyway, so the plan is the one of a ladder that polishes
     every rung (``pinbal.study.library``'s, whose every rung is a library trajectory)."""
     rungs = ladder(push, settings.grid_step)
     with solve_pool(body, jobs) as pool:
-        accepted = list(ladder_solutions(body, rungs, settings, Report(progress, live), pool, polished={rungs[-1]}))
+        accepted = list(ladder_solutions(body, rungs, settings, report, pool, polished={rungs[-1]}))
     _rung, problem, solution, seed, _solves = accepted[-1]
     return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))

@@ -8,11 +8,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from pinbal.control.optimize import solve_push
+from pinbal.control.optimize import SILENT, Report, solve_push
 from pinbal.control.problem import BalanceProblem
 from pinbal.control.simulate import Controller, Simulation, feedback_controller, linear_controller, simulate
 from pinbal.errors import InputError
@@ -40,14 +39,14 @@ class Run:
 
 def run_push(
     body: Body, push: float, controller: str = "ddp", settings: BalanceSettings = DEFAULT,
-    progress: Callable[[str], None] | None = None, live: Callable[[str], None] | None = None, jobs: int = 1,
+    report: Report = SILENT, jobs: int = 1,
 ) -> Run:
     """Solve (ddp, on ``jobs`` processes) or not (lqr), then simulate the controller on the
-    nonlinear model; ``progress`` and ``live`` report the solve (``pinbal.control.optimize.ladder_solutions``)."""
+    nonlinear model; ``report`` gets the solve's lines and live status (``pinbal.control.optimize.Report``)."""
     started = time.perf_counter()
     check_push(push)
     if controller == "ddp":
-        optimum = solve_push(body, push, settings, progress, live, jobs)
+        optimum = solve_push(body, push, settings, report, jobs)
         problem, solution = optimum.problem, optimum.solution
         gains = solution.K
         law = feedback_controller(solution.xs, solution.us, solution.K)
