@@ -14,6 +14,7 @@ nav:
   - A body of your own: your-own-body.md
   - Replay: replay.md
   - The reproduction: reproduction.md
+  - Thresholds: thresholds.md
   - The foot as a real support: contact.md
   - Humanoids: humanoids.md
   - Libraries, engines and Ray: libraries.md

@@ -188,6 +188,8 @@ def _cost_note(s: dict) -> str:
 
 LAZY_COMMANDS = {  # name: (module, command, its line in ``pinbal --help``)
     "replay": ("pinbal.viz.command", "replay", "Replay a saved trajectory in meshcat, with a stroboscopic view."),
+    "threshold": ("pinbal.study.threshold_command", "threshold",
+                  "The largest push a controller balances: bracketed on the grid, then bisected."),
 }
 
 

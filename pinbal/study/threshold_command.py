@@ -1,0 +1,86 @@
+"""The ``pinbal threshold`` command: the largest push a controller balances (``pinbal.study.threshold``)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from pinbal.errors import InputError, PinbalError
+from pinbal.settings import SUPPORTS, BalanceSettings
+from pinbal.solvers.errors import SolverError
+
+
+@click.command()
+@click.option("--body", "body_name", default="two_link", show_default=True,
+              help="A built-in body, an example-robot-data humanoid or a URDF path (as pinbal solve's).")
+@click.option("--foot-scale", type=float, default=1.0, show_default=True, help="Foot size relative to the URDF's.")
+@click.option("--direction", type=click.Choice(("forward", "backward")), default="forward", show_default=True,
+              help="The push's direction: forward pushes +x.")
+@click.option("--controller", type=click.Choice(("ddp", "lqr")), default="ddp", show_default=True,
+              help="ddp: the optimum of pinbal solve; lqr: the LQR baseline of pinbal lqr.")
+@click.option("--tolerance", type=float, default=0.05, show_default=True,
+              help="Width of the final bracket, N s.")
+@click.option("--largest", type=float, default=50.0, show_default=True,
+              help="The largest grid push probed, N s: beyond it the threshold is reported as not found.")
+@click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True,
+              help="box: the paper's constant ankle torque bound; contact: the foot as a real support.")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Processes that share each rung's solves (the same plans).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
+              help="Write the bracket and every probe's summary as JSON to this file ('-': standard output).")
+@click.option("--quiet", is_flag=True, help="No line per probe.")
+def threshold(body_name, foot_scale, direction, controller, tolerance, largest, support, jobs, json_path, quiet):
+    """The largest push a controller balances: bracketed on the grid, then bisected.
+
+    Probes the grid pushes (2.5 N s apart) in --direction until the first one falls, then halves
+    the bracket between the last balanced push and the first fall until it is at most
+    --tolerance wide. Each probe is a pinbal solve (or lqr) of its own, reported on stderr as it
+    ends. A body of one joint also gets its exact bound: the largest impulse that braking at the
+    full ankle torque from the push on can stop, which no controller exceeds. The verdict is
+    taken to change once along the push's size.
+
+    \b
+    Examples:
+      pinbal threshold --body one_link                        # just below its one-joint bound
+      pinbal threshold --body two_link --controller lqr --direction backward
+      pinbal threshold --body four_link --foot-scale 0.5 --json four_half.json
+    """
+    from pinbal.files import write_json
+    from pinbal.model.body import load_body
+    from pinbal.model.one_joint_bound import one_joint_bound
+    from pinbal.study.threshold import find_threshold
+
+    sign = 1 if direction == "forward" else -1
+    try:
+        body = load_body(body_name, foot_scale)
+        settings = BalanceSettings(support=support)
+
+        def told(summary):
+            if not quiet:
+                verdict = "FALLS" if summary.falls else "balances"
+                click.echo(f"  {summary.push:+.3f} N s: {verdict}", err=True)
+
+        found = find_threshold(body, controller, sign, settings, tolerance, largest, told, jobs=jobs)
+        bound = one_joint_bound(body, sign) if body.nq == 1 and support == "box" else None
+    except (PinbalError, SolverError) as error:
+        click.echo(f"pinbal: error: {error}", err=True)
+        sys.exit(2 if isinstance(error, InputError) else 1)
+    result = {"body": body.source, "foot_scale": foot_scale, "support": support, "tolerance": tolerance,
+              "one_joint_bound": bound, **found.as_dict()}
+    to_stdout = json_path is not None and str(json_path) == "-"
+    click.echo(_line(body.name, foot_scale, found, bound), err=to_stdout)
+    if to_stdout:
+        click.echo(json.dumps(result, indent=2))
+    elif json_path is not None:
+        write_json(json_path, result)
+
+
+def _line(name: str, foot_scale: float, found, bound: float | None) -> str:
+    """'one_link (ddp), forward, foot x1: balances up to +17.148 N s, falls at +17.188 (12 probes); ...'."""
+    where = f"{name} ({found.controller}), {'forward' if found.direction > 0 else 'backward'}, foot x{foot_scale:g}"
+    balanced = "balances no probed push" if found.balanced is None else f"balances up to {found.balanced:+.3f} N s"
+    falls = "no probed push falls" if found.falls is None else f"falls at {found.falls:+.3f} N s"
+    line = f"{where}: {balanced}, {falls} ({len(found.probes)} probes)"
+    return line + (f"; the one-joint bound: {bound:.3f} N s" if bound is not None else "")
