@@ -189,7 +189,7 @@ def _cost_note(s: dict) -> str:
 LAZY_COMMANDS = {  # name: (module, command, its line in ``pinbal --help``)
     "replay": ("pinbal.viz.command", "replay", "Replay a saved trajectory in meshcat, with a stroboscopic view."),
     "threshold": ("pinbal.study.threshold_command", "threshold",
-                  "The largest push a controller balances: bracketed on the grid, then bisected."),
+                  "The largest push a controller balances, bracketed and bisected."),
 }
 
 

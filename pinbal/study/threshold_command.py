@@ -32,7 +32,7 @@ from pinbal.solvers.errors import SolverError
               help="Write the bracket and every probe's summary as JSON to this file ('-': standard output).")
 @click.option("--quiet", is_flag=True, help="No line per probe.")
 def threshold(body_name, foot_scale, direction, controller, tolerance, largest, support, jobs, json_path, quiet):
-    """The largest push a controller balances: bracketed on the grid, then bisected.
+    """The largest push a controller balances, bracketed and bisected.
 
     Probes the grid pushes (2.5 N s apart) in --direction until the first one falls, then halves
     the bracket between the last balanced push and the first fall until it is at most
