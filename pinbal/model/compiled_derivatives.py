@@ -37,6 +37,8 @@ Pinocchio stays the reference: ``compiled_derivatives`` accepts a chain only aft
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import pinocchio as pin
 from numba import njit
@@ -216,12 +218,53 @@ def _world_placement(X, translations, Rw, pw, i, p):
             Rw[i, r, col] = Rw[p, r, 0] * X[i, col, 0] + Rw[p, r, 1] * X[i, col, 1] + Rw[p, r, 2] * X[i, col, 2]
 
 
+class DerivativeWork(NamedTuple):
+    """``aba_derivatives``' work arrays for n joints (the module docstring's names), per joint in the
+    world frame, then RNEA's partials, M's Cholesky factor and scratch."""
+
+    X: np.ndarray  # (n, 6, 6) motion transforms
+    Rw: np.ndarray  # (n, 3, 3) world rotations R
+    pw: np.ndarray  # (n, 3) world positions p
+    inertia: np.ndarray  # (n, 6, 6) I of each body alone
+    IC: np.ndarray  # (n, 6, 6) composite inertias
+    BC: np.ndarray  # (n, 6, 6) composite B
+    S: np.ndarray  # (n, 6) motion subspaces
+    vel: np.ndarray  # (n, 6) v
+    acc: np.ndarray  # (n, 6) a
+    F: np.ndarray  # (n, 6) subtree forces
+    r: np.ndarray  # (n, 6) IC S
+    b: np.ndarray  # (n, 6) BC'S
+    change: np.ndarray  # (n, 6) the change of a by qdd
+    force: np.ndarray  # (n, 6) its force
+    dtau: np.ndarray  # (n, 3n) dRNEA/dq, dRNEA/dv, M
+    L: np.ndarray  # (n, n) Cholesky factor of M
+    qdd: np.ndarray  # (n, 1)
+    crosses: np.ndarray  # (4, 3, 3) scratch
+    u: np.ndarray  # (6,) u_j
+    psi: np.ndarray  # (6,) psi_j
+    on_q: np.ndarray  # (6,) scratch
+    on_v: np.ndarray  # (6,) scratch
+    h: np.ndarray  # (6,) scratch
+
+
 @njit(cache=True, inline="always")
-def _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, h, crosses):
+def _derivative_work(n):
+    """``DerivativeWork`` of n joints (the components a planar chain's kernels leave out stay zero)."""
+    return DerivativeWork(np.zeros((n, 6, 6)), np.empty((n, 3, 3)), np.empty((n, 3)), np.zeros((n, 6, 6)),
+                          np.zeros((n, 6, 6)), np.zeros((n, 6, 6)), np.zeros((n, 6)), np.zeros((n, 6)),
+                          np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)),
+                          np.zeros((n, 6)), np.empty((n, 3 * n)), np.empty((n, n)), np.empty((n, 1)),
+                          np.empty((4, 3, 3)), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6))
+
+
+@njit(cache=True, inline="always")
+def _world_kinematics(chain, xs, k, w):
     """Per joint the world placement R, p, S, v, the acceleration a at qdd = 0, and I (also into IC),
     B (into BC) and f (into F) of its body alone, at the knot (q, v) = xs[k]."""
     parents, rotations, translations, axes, inertias, base, plane = chain[0], chain[1], chain[2], chain[3], \
         chain[4], chain[6], chain[7]
+    X, Rw, pw, S, vel, acc, inertia, IC, BC, F, h, crosses = (w.X, w.Rw, w.pw, w.S, w.vel, w.acc, w.inertia, w.IC,
+                                                              w.BC, w.F, w.h, w.crosses)
     n = len(parents)
     for i in range(n):
         p = parents[i]
@@ -247,8 +290,9 @@ def _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, 
 
 
 @njit(cache=True, inline="always")
-def _composites(parents, S, IC, BC, F, r, b, plane):
+def _composites(parents, w, plane):
     """IC, BC and F summed over each subtree, then r_i = IC_i S_i and b_i = BC_i'S_i."""
+    S, IC, BC, F, r, b = w.S, w.IC, w.BC, w.F, w.r, w.b
     for i in range(len(parents) - 1, -1, -1):
         _times(IC[i], S[i], r[i], False, plane)
         _times(BC[i], S[i], b[i], True, plane)
@@ -260,9 +304,10 @@ def _composites(parents, S, IC, BC, F, r, b, plane):
 
 
 @njit(cache=True, inline="always")
-def _mass_matrix(parents, armature, S, r, dtau, plane):
+def _mass_matrix(parents, armature, w, plane):
     """M_ij = r_i'S_j for i >= j, S_i'r_j for i an ancestor of j, plus the armature (module
     docstring), into the columns 2n.. of dtau."""
+    S, r, dtau = w.S, w.r, w.dtau
     n = len(parents)
     for i in range(n):
         for j in range(n):
@@ -279,9 +324,10 @@ def _mass_matrix(parents, armature, S, r, dtau, plane):
 
 
 @njit(cache=True, inline="always")
-def _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force, plane):
+def _accelerations(parents, us, k, w, plane):
     """qdd = M^-1 (tau - S_i'F_i), tau = us[k], from the bias forces F (qdd = 0) and the Cholesky factor
     L of M, then a_i += sum_{k <= i} S_k qdd_k and F_i += sum_{k >= i} I_k (that change of a_k)."""
+    qdd, S, acc, F, L, inertia, change, force = w.qdd, w.S, w.acc, w.F, w.L, w.inertia, w.change, w.force
     n = len(parents)
     for i in range(n):
         qdd[i, 0] = us[k, i] - _dot(S[i], F[i], plane)
@@ -299,9 +345,11 @@ def _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force, pl
 
 
 @njit(cache=True, inline="always")
-def _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v, plane):
+def _rnea_partials(parents, base, w, plane):
     """dRNEA/dq, dRNEA/dv at (q, v, a) into the columns ..2n of dtau (module docstring), from the
     world kinematics, the composites and the accelerations' forces."""
+    S, vel, acc, IC, BC, F, r, b, dtau = w.S, w.vel, w.acc, w.IC, w.BC, w.F, w.r, w.b, w.dtau
+    u, psi, on_q, on_v = w.u, w.psi, w.on_q, w.on_v
     n = len(parents)
     for j in range(n):
         p = parents[j]
@@ -374,24 +422,18 @@ def _inverse_by_cholesky(L, out, k):
 @njit(cache=True)
 def aba_derivatives(chain, xs, us, da_dq, da_dv, minv):
     """da/dq, da/dv and da/dtau = M^-1 of the ABA at the knots (q, v) = xs[k], tau = us[k] (module
-    docstring), into da_dq, da_dv, minv (N, n, n). The work arrays, per joint (world frame): X, R, p,
-    I, IC, BC, S, v, a, F, r, b, the change of a and its force; RNEA's partials dtau (n, 3n), the
-    Cholesky factor L of M, qdd (n, 1), four 3 x 3 matrices, and u, psi, two more 6-vectors and h."""
+    docstring), into da_dq, da_dv, minv (N, n, n), with the work arrays of ``DerivativeWork``."""
     parents, armature, base, plane = chain[0], chain[5], chain[6], chain[7]
     n = len(parents)
-    X, Rw, pw, inertia, IC, BC = (np.zeros((n, 6, 6)), np.empty((n, 3, 3)), np.empty((n, 3)), np.zeros((n, 6, 6)),
-                                  np.zeros((n, 6, 6)), np.zeros((n, 6, 6)))
-    S, vel, acc, F, r, b, change, force = (np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)),
-                                           np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)))
-    dtau, L, qdd, crosses = np.empty((n, 3 * n)), np.empty((n, n)), np.empty((n, 1)), np.empty((4, 3, 3))
-    u, psi, on_q, on_v, h = np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6)
+    w = _derivative_work(n)
+    dtau, L = w.dtau, w.L
     for k in range(len(us)):
-        _world_kinematics(chain, xs, k, X, Rw, pw, S, vel, acc, inertia, IC, BC, F, h, crosses)
-        _composites(parents, S, IC, BC, F, r, b, plane)
-        _mass_matrix(parents, armature, S, r, dtau, plane)
+        _world_kinematics(chain, xs, k, w)
+        _composites(parents, w, plane)
+        _mass_matrix(parents, armature, w, plane)
         _cholesky(dtau, 2 * n, L)
-        _accelerations(parents, us, k, qdd, S, acc, F, L, inertia, change, force, plane)
-        _rnea_partials(parents, base, S, vel, acc, IC, BC, F, r, b, dtau, u, psi, on_q, on_v, plane)
+        _accelerations(parents, us, k, w, plane)
+        _rnea_partials(parents, base, w, plane)
         _inverse_by_cholesky(L, minv, k)
         for row in range(n):
             for c in range(n):
