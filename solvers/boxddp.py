@@ -259,10 +259,13 @@ def _add_transposed_times_vector(base, a, b, out, i):
 
 
 @njit(cache=True, inline="always")
-def _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux):
+def _value_update(q, policy, i, quu_k_qu, quu_K_qux):
     """Vx = Qx + K'(Quu k + Qu) + Qux'k, Vxx = Qxx + K'(Quu K + Qux) + Qux'K (symmetrised), k = k[i] and
-    K = K[i], into Vx[i] and Vxx[i]; adds (k'Qu, k'Quu k) to dv. quu_k_qu, quu_K_qux: work arrays.
+    K = K[i], into Vx[i] and Vxx[i]; adds (k'Qu, k'Quu k) to dv. q = (qx, qu, qxx, quu, qux), the knot's
+    Q terms; policy = (k, K, Vx, Vxx, dv), the pass's outputs; quu_k_qu, quu_K_qux: work arrays.
     Each sum in the order of c, the inner loops across independent sums (``_add_transposed_product``)."""
+    qx, qu, qxx, quu, qux = q
+    k, K, Vx, Vxx, dv = policy
     nx, nu = len(qx), len(qu)
     for a in range(nu):
         s = 0.0
@@ -297,10 +300,14 @@ def _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_q
 
 
 @njit(cache=True, inline="always")
-def _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux):
-    """The Q terms of knot i (the module docstring) from the next knot's Vx, Vxx: Vx' = Vx + Vxx d
-    into vx_next, Vxx [fx fu] into vf_x, vf_u (work arrays), then qx, qu, qxx, quu, qux. Each sum in
-    the order of its index, the inner loops across independent sums (``_add_transposed_product``)."""
+def _knot_q_terms(i, expansion, Vx, Vxx, q, work):
+    """The Q terms of knot i (the module docstring) from the next knot's Vx, Vxx and the expansion
+    (fx, fu, lx, lu, lxx, luu, lux, gaps): Vx' = Vx + Vxx d into vx_next, Vxx [fx fu] into vf_x, vf_u
+    (the first three of ``work``), then q = (qx, qu, qxx, quu, qux). Each sum in the order of its
+    index, the inner loops across independent sums (``_add_transposed_product``)."""
+    fx, fu, lx, lu, lxx, luu, lux, gaps = expansion
+    qx, qu, qxx, quu, qux = q
+    vx_next, vf_x, vf_u = work[0], work[1], work[2]
     nx, nu = lx.shape[1], lu.shape[1]
     for a in range(nx):
         vx_next[a] = Vx[i + 1, a]
@@ -327,10 +334,11 @@ def _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x
 
 
 @njit(cache=True, inline="always")
-def _feedback_gain(clamped, gains, quu_reg, qux, K, i, rows, factor, rhs_work):
+def _feedback_gain(clamped, gains, quu_reg, qux, K, i, work):
     """K[i] = -Quu_ff^-1 Qux_f on the free rows, zero on the clamped ones (Quu_ff: the free block of
-    quu_reg = Quu + mu I); ``gains`` holds (Quu + mu I)^-1 [Qu Qux], the all-free case. rows (nu,),
-    factor (nu, nu), rhs_work (nu, nx): work arrays."""
+    quu_reg = Quu + mu I); ``gains`` holds (Quu + mu I)^-1 [Qu Qux], the all-free case. work = (rows
+    (nu,), factor (nu, nu), rhs (nu, nx))."""
+    rows, factor, rhs_work = work
     nu, nx = qux.shape
     free = 0
     for a in range(nu):
@@ -360,12 +368,13 @@ def _free_rows_gain(free, quu_reg, qux, K, free_factor, rhs):
 
 
 @njit(cache=True, inline="always")
-def _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qxx, quu, qux, quu_reg, gains,
-                 vx_next, vf_x, vf_u, factor, all_rows):
-    """Knot i's Q terms qx, qu, qxx, quu, qux from V_{i+1}, quu_reg = Quu + mu I and gains =
-    (Quu + mu I)^-1 [Qu Qux] (the all-free step and gain); False when Quu + mu I has no Cholesky
-    factor. vx_next, vf_x, vf_u, factor: work arrays, all_rows = arange(nu)."""
-    _knot_q_terms(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, vx_next, vf_x, vf_u, qx, qu, qxx, quu, qux)
+def _newton_step(i, expansion, Vx, Vxx, mu, q, quu_reg, gains, work):
+    """Knot i's Q terms q = (qx, qu, qxx, quu, qux) from V_{i+1} (``_knot_q_terms``), quu_reg = Quu + mu I
+    and gains = (Quu + mu I)^-1 [Qu Qux] (the all-free step and gain); False when Quu + mu I has no
+    Cholesky factor. work = ``_newton_work``."""
+    _knot_q_terms(i, expansion, Vx, Vxx, q, work)
+    qu, quu, qux = q[1], q[3], q[4]
+    factor, all_rows = work[3], work[4]
     nu = len(qu)
     for a in range(nu):
         for b in range(nu):
@@ -381,32 +390,39 @@ def _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qx
     return True
 
 
+@njit(cache=True, inline="always")
+def _newton_work(nx, nu):
+    """``_newton_step``'s work arrays: vx_next (nx,), vf_x (nx, nx), vf_u (nx, nu), factor (nu, nu) and
+    all_rows = arange(nu)."""
+    return np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), np.empty((nu, nu)), np.arange(nu)
+
+
 _DONE, _NOT_POSITIVE_DEFINITE = -1, -2  # _backward_knots' returns other than a knot for proxsuite
 
 
 @njit(cache=True)
-def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, mu,
-                    k, K, Vx, Vxx, dv, quu_reg, qu):
-    """The backward recursion from knot ``start`` down to knot 0 (the module docstring), compiled.
+def _backward_knots(start, fixed, fixed_clamped, expansion, bounds, mu, policy, quu_reg, qu):
+    """The backward recursion from knot ``start`` down to knot 0 (the module docstring), compiled, on
+    the expansion (fx, fu, lx, lu, lxx, luu, lux, gaps) within bounds = (lower, upper) of k.
 
-    Vx[start + 1], Vxx[start + 1] must be set; fills k, K, Vx, Vxx at the knots it passes and adds
-    to dv = (sum k'Qu, sum k'Quu k). Returns _DONE, or _NOT_POSITIVE_DEFINITE where Quu + mu I has
+    Vx[start + 1], Vxx[start + 1] must be set; fills policy = (k, K, Vx, Vxx, dv) at the knots it passes:
+    k, K, Vx, Vxx, and adds to dv = (sum k'Qu, sum k'Quu k). Returns _DONE, or _NOT_POSITIVE_DEFINITE where Quu + mu I has
     no Cholesky factor, or the knot whose box step the active-set guess does not solve (its KKT
     check fails), with quu_reg = Quu + mu I and qu = Qu of that knot: the caller solves that QP and
     resumes here with ``fixed``, k[start] set to its solution and ``fixed_clamped`` its clamped rows.
     """
-    nx, nu = lx.shape[1], lu.shape[1]
-    vx_next, vf_x, vf_u, factor, all_rows = np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), \
-        np.empty((nu, nu)), np.arange(nu)
-    qx, qxx, quu, qux = np.empty(nx), np.empty((nx, nx)), np.empty((nu, nu)), np.empty((nu, nx))
+    lower, upper = bounds
+    k, K, Vx, Vxx, dv = policy
+    nx, nu = expansion[2].shape[1], expansion[3].shape[1]  # lx, lu
+    work = _newton_work(nx, nu)
+    q = (np.empty(nx), qu, np.empty((nx, nx)), np.empty((nu, nu)), np.empty((nu, nx)))
     gains = np.empty((nu, nx + 1))
     quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
     side, z = np.empty(nu, dtype=np.int64), np.empty(nu)
     clamped = np.empty(nu, dtype=np.bool_)
-    box_work, gain_rows, gain_rhs = box_workspace(nu), np.empty(nu, dtype=np.int64), np.empty((nu, nx))
+    box_work, gain_work = box_workspace(nu), (np.empty(nu, dtype=np.int64), work[3], np.empty((nu, nx)))
     for i in range(start, -1, -1):
-        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qxx, quu, qux, quu_reg,
-                            gains, vx_next, vf_x, vf_u, factor, all_rows):
+        if not _newton_step(i, expansion, Vx, Vxx, mu, q, quu_reg, gains, work):
             return _NOT_POSITIVE_DEFINITE
         inside = True
         for a in range(nu):
@@ -423,8 +439,8 @@ def _backward_knots(start, fixed, fixed_clamped, fx, fu, lx, lu, lxx, luu, lux, 
         else:
             for a in range(nu):
                 clamped[a] = False if inside else side[a] != 0
-        _feedback_gain(clamped, gains, quu_reg, qux, K, i, gain_rows, factor, gain_rhs)
-        _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux)
+        _feedback_gain(clamped, gains, quu_reg, q[4], K, i, gain_work)
+        _value_update(q, policy, i, quu_k_qu, quu_K_qux)
     return _DONE
 
 
@@ -444,11 +460,11 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray
     dv = np.zeros(2)
     quu_reg, qu = np.empty((nu, nu)), np.empty(nu)
     lux = np.zeros((n_steps, nu, nx)) if d.lux is None else d.lux
-    arrays = [np.ascontiguousarray(a, dtype=float) for a in (d.fx, d.fu, d.lx, d.lu, d.lxx, d.luu, lux, gaps)]
+    expansion = tuple(np.ascontiguousarray(a, dtype=float) for a in (d.fx, d.fu, d.lx, d.lu, d.lxx, d.luu, lux, gaps))
     lower, upper = problem.u_lower - us, problem.u_upper - us
     knot, fixed, clamped = n_steps - 1, False, np.zeros(nu, dtype=bool)
     while True:
-        knot = _backward_knots(knot, fixed, clamped, *arrays, lower, upper, mu, k, K, Vx, Vxx, dv, quu_reg, qu)
+        knot = _backward_knots(knot, fixed, clamped, expansion, (lower, upper), mu, (k, K, Vx, Vxx, dv), quu_reg, qu)
         if knot == _DONE:
             return k, K, Vx, Vxx, dv[0], dv[1]
         if knot == _NOT_POSITIVE_DEFINITE:
@@ -458,21 +474,22 @@ def _backward(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np.ndarray
 
 
 @njit(cache=True)
-def _general_knots(start, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, rows, slack, mu, k, K, Vx, Vxx, dv,
-                   quu_reg, qx, qu, qxx, quu, qux):
+def _general_knots(start, expansion, bounds, limits, mu, policy, quu_reg, q):
     """The backward recursion with general rows (``_backward_general``) from knot ``start`` down,
     compiled, through the knots whose unconstrained step k = -(Quu + mu I)^-1 Qu keeps the box
-    (lower <= k <= upper) and the rows (rows k <= slack): there no row is active, K = -(Quu + mu
-    I)^-1 Qux. Returns _DONE, _NOT_POSITIVE_DEFINITE, or the first knot whose step leaves them,
-    its Q terms in quu_reg (= Quu + mu I), qx, qu, qxx, quu, qux for the caller's QP."""
-    nx, nu = lx.shape[1], lu.shape[1]
-    vx_next, vf_x, vf_u, factor, all_rows = np.empty(nx), np.empty((nx, nx)), np.empty((nx, nu)), \
-        np.empty((nu, nu)), np.arange(nu)
+    bounds = (lower, upper), lower <= k <= upper, and the rows, limits = (rows, slack), rows k <= slack:
+    there no row is active, K = -(Quu + mu I)^-1 Qux. Fills policy = (k, K, Vx, Vxx, dv) as
+    ``_backward_knots`` does. Returns _DONE, _NOT_POSITIVE_DEFINITE, or the first knot whose step leaves
+    them, its Q terms in quu_reg (= Quu + mu I) and q = (qx, qu, qxx, quu, qux) for the caller's QP."""
+    lower, upper = bounds
+    rows, slack = limits
+    k, K, Vx, Vxx, dv = policy
+    nx, nu = expansion[2].shape[1], expansion[3].shape[1]  # lx, lu
+    work = _newton_work(nx, nu)
     gains = np.empty((nu, nx + 1))
     quu_k_qu, quu_K_qux = np.empty(nu), np.empty((nu, nx))
     for i in range(start, -1, -1):
-        if not _newton_step(i, fx, fu, lx, lu, lxx, luu, lux, gaps, Vx, Vxx, mu, qx, qu, qxx, quu, qux, quu_reg,
-                            gains, vx_next, vf_x, vf_u, factor, all_rows):
+        if not _newton_step(i, expansion, Vx, Vxx, mu, q, quu_reg, gains, work):
             return _NOT_POSITIVE_DEFINITE
         feasible = True
         for a in range(nu):
@@ -488,7 +505,7 @@ def _general_knots(start, fx, fu, lx, lu, lxx, luu, lux, gaps, lower, upper, row
         for a in range(nu):
             for b in range(nx):
                 K[i, a, b] = -gains[a, 1 + b]
-        _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, i, dv, quu_k_qu, quu_K_qux)
+        _value_update(q, policy, i, quu_k_qu, quu_K_qux)
     return _DONE
 
 
@@ -507,15 +524,16 @@ def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np
     Vx, Vxx = np.empty((n_steps + 1, nx)), np.empty((n_steps + 1, nx, nx))
     Vx[-1], Vxx[-1] = d.terminal_lx, d.terminal_lxx
     dv, work_u, work_ux = np.zeros(2), np.empty(nu), np.empty((nu, nx))
-    quu_reg, qx, qu, qxx, quu, qux = (np.empty(shape) for shape in ((nu, nu), nx, nu, (nx, nx), (nu, nu), (nu, nx)))
+    quu_reg = np.empty((nu, nu))
+    q = qx, qu, qxx, quu, qux = tuple(np.empty(shape) for shape in (nx, nu, (nx, nx), (nu, nu), (nu, nx)))
     lux = np.zeros((n_steps, nu, nx)) if d.lux is None else d.lux
-    arrays = [np.ascontiguousarray(a, dtype=float) for a in (d.fx, d.fu, d.lx, d.lu, d.lxx, d.luu, lux, gaps)]
+    expansion = tuple(np.ascontiguousarray(a, dtype=float) for a in (d.fx, d.fu, d.lx, d.lu, d.lxx, d.luu, lux, gaps))
     lower, upper = problem.u_lower - us, problem.u_upper - us
     rows, slack = np.ascontiguousarray(C, dtype=float), bound - np.einsum("imn,in->im", C, us)
+    policy = (k, K, Vx, Vxx, dv)
     knot = n_steps - 1
     while knot >= 0:
-        knot = _general_knots(knot, *arrays, lower, upper, rows, slack, mu, k, K, Vx, Vxx, dv,
-                              quu_reg, qx, qu, qxx, quu, qux)
+        knot = _general_knots(knot, expansion, (lower, upper), (rows, slack), mu, policy, quu_reg, q)
         if knot == _NOT_POSITIVE_DEFINITE:
             raise _NotPositiveDefinite
         if knot >= 0:
@@ -525,7 +543,7 @@ def _backward_general(problem: Problem, d: Derivatives, us: np.ndarray, gaps: np
             active_rows = np.vstack((np.eye(nu)[clamped], rows[knot][qp.active]))
             active_rows_x = np.vstack((np.zeros((len(clamped), nx)), Cx[knot][qp.active]))
             k[knot], K[knot] = qp.k, constrained_gain(quu_reg, qux, active_rows, active_rows_x)
-            _value_update(qx, qu, qxx, quu, qux, k, K, Vx, Vxx, knot, dv, work_u, work_ux)
+            _value_update(q, policy, knot, work_u, work_ux)
             knot -= 1
     return k, K, Vx, Vxx, dv[0], dv[1]
 

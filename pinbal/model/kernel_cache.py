@@ -112,8 +112,12 @@ def entries_of(chain_type, contact_type) -> list[Entry]:
 def chain_free_entries() -> list[Entry]:
     """The entries whose signatures hold no chain (kind 0): box-DDP's and the general QP's."""
     ddp, qp, al = "pinbal.solvers.boxddp", "pinbal.solvers.qp", "pinbal.solvers.augmented_lagrangian"
-    backward = (N, B, FLAGS, T, T, M, M, T, T, T, M, M, M, F, M, T, M, T, V, M, V)
-    general = (N, T, T, M, M, T, T, T, M, M, M, T, M, F, M, T, M, T, V, M, V, V, M, M, M)
+    expansion = types.Tuple((T, T, M, M, T, T, T, M))  # fx, fu, lx, lu, lxx, luu, lux, gaps
+    policy = types.Tuple((M, T, M, T, V))  # k, K, Vx, Vxx, dv
+    q = types.Tuple((V, V, M, M, M))  # qx, qu, qxx, quu, qux
+    pair = types.UniTuple(M, 2)  # the box's (lower, upper)
+    backward = (N, B, FLAGS, expansion, pair, F, policy, M, V)
+    general = (N, expansion, pair, types.Tuple((T, M)), F, policy, M, q)
     return [
         Entry("box-DDP", ddp, "_backward_knots", backward, 0, DDP, BOX),
         Entry("box-DDP", qp, "kkt_point", (M, V, INTEGERS, V, V, V, V, BOX_WORK), 0, DDP, BOX, always=False),
@@ -123,7 +127,7 @@ def chain_free_entries() -> list[Entry]:
         *(Entry("box-DDP", ddp, "_all_finite", (array,), 0, DDP) for array in (V, M, T)),
         Entry("box-DDP", ddp, "_all_finite", (SHARED_T,), 0, DDP, always=False),  # batches only
         Entry("contact", ddp, "_general_knots", general, 0, DDP, CONTACT),
-        Entry("contact", ddp, "_value_update", (V, V, M, M, M, M, T, M, T, N, V, V, M), 0, DDP, CONTACT, always=False),
+        Entry("contact", ddp, "_value_update", (q, policy, N, V, M), 0, DDP, CONTACT, always=False),
         Entry("contact", qp, "candidate_sets", (V, N), 0, supports=CONTACT, always=False),
         Entry("contact", qp, "kkt_of_row_sets", (M, V, M, V, V, V), 0, supports=CONTACT, always=False),
     ]
