@@ -16,6 +16,8 @@ The public API, imported on first use (``import pinbal`` stays fast)::
 - ``Report``: what a solve reports as it goes, its rungs' lines and the live status, for
   ``solve_push`` and ``run_push`` (``report=pinbal.Report(line=print)``);
 - ``run_push``: solve (or not, ``"lqr"``), simulate the closed loop, summarise (``pinbal.study.one_push``);
+- ``Sensing``: the closed loop's delay, measurement noise and prediction, for ``run_push``
+  (``pinbal.control.sensing``);
 - ``save_html`` and ``show``: a run's replay page, written to a file that plays offline or served
   on 127.0.0.1 (``pinbal.viz.display``);
 - ``lqr`` and ``simulate``: the modules of the LQR baseline (``lqr.upright_lqr``) and of the
@@ -33,6 +35,7 @@ _API = {  # name: the module that defines it
     "solve_push": "pinbal.control.optimize",
     "Report": "pinbal.control.optimize",
     "run_push": "pinbal.study.one_push",
+    "Sensing": "pinbal.control.sensing",
     "save_html": "pinbal.viz.display",
     "show": "pinbal.viz.display",
 }

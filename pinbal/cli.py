@@ -22,6 +22,7 @@ import click
 from pinbal.errors import FileSystemError, InputError, PinbalError, Terminated
 from pinbal.settings import BUILT_IN_BODIES, DEFAULT, SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
+from pinbal.study.loop_options import loop_options, resolve_loop
 
 MAX_HORIZON = 120.0  # s
 SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm", "fall": "F"}  # F: falls
@@ -106,7 +107,7 @@ def _collections_paused():
 
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
-         debug=False, support="box", friction=DEFAULT.friction, jobs=1):
+         debug=False, support="box", friction=DEFAULT.friction, jobs=1, **loop):
     with _collections_paused():  # Pinocchio, numba and scipy: imported when a command runs
         from threadpoolctl import threadpool_limits
 
@@ -125,11 +126,12 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
                                    friction=friction)
         body = load_body(body_name, foot_scale)
+        sensing, true_body = resolve_loop(body, settings, **loop)
         if not quiet:
-            _notice_compiles([body], [controller], support)
+            _notice_compiles([body] if true_body is None else [body, true_body], [controller], support)
         with LiveLine() as live, threadpool_limits(1):  # BLAS threads only slow the tiny matrices down
             report = Report() if quiet else Report(line=live.line, status=live.status)
-            run = run_push(body, push, controller, settings, report, jobs)
+            run = run_push(body, push, controller, settings, report, jobs, sensing, true_body)
     except (PinbalError, SolverError) as error:
         if debug:
             traceback.print_exc()
@@ -163,6 +165,7 @@ def _human_summary(s: dict) -> str:
         extremes = (f"peak CoP {s['cop_peak']:+.4f} m, min Fz {s['fz_min']:.1f} N, max |Fx|/Fz {s['friction_peak']:.3f}"
                     if s.get("cop_peak") is not None else "no supported step")
         contact = f"\n  contact (friction {s['friction']:g}): {failure}{extremes}"
+    contact += _loop_line(s)
     case = f"{s['body']} ({s['controller']}), push {s['push']:+g} N s, foot x{s['foot_scale']:g}"
     if s["falls"]:  # the cost of a body that went over (held where it fell): no result to compare
         verdict = f"FALLS: {case} (cost {s['cost']:.4f} not comparable: the body fell)"
@@ -176,6 +179,19 @@ def _human_summary(s: dict) -> str:
         f"  closed loop: {stops}{plan}{contact}\n"
         f"  {iterations}{s['seconds']:.1f} s"
     )
+
+
+def _loop_line(s: dict) -> str:
+    """'\n  sensing: delay 50 ms (delay-aware), noise 0.001 rad, 0.01 rad/s (seed 0); simulated on ...', or ''."""
+    parts = []
+    if "delay" in s:
+        aware = "delay-aware" if s["predict"] else "delay-blind"
+        angles, rates = s["noise"]
+        noise = f"noise {angles:g} rad, {rates:g} rad/s (seed {s['noise_seed']})" if angles or rates else "no noise"
+        parts.append(f"sensing: delay {s['delay'] * 1e3:g} ms ({aware}), {noise}")
+    if "true_body" in s:
+        parts.append(f"simulated on {s['true_body']}")
+    return "".join(f"\n  {part}" for part in parts)
 
 
 def _cost_note(s: dict) -> str:
@@ -231,6 +247,7 @@ def cli(context):
 
 @cli.command()
 @_common_options
+@loop_options
 @click.option("--jobs", type=int, default=lambda: min(2, os.cpu_count() or 1), show_default="2, or 1 on one core",
               help="Processes that share each rung's independent solves (the same plan as on one). A rung's "
                    "batches hold two to five solves (more only when every guess falls), so more than 5 seldom "
@@ -255,6 +272,7 @@ def solve(**options):
 
 @cli.command()
 @_common_options
+@loop_options
 def lqr(**options):
     """The LQR baseline: same criterion linearised at upright, torques clipped to the limits.
 

@@ -59,6 +59,7 @@ class BalanceSettings:
     random_starts: int = 3  # random starts of a library
     support: str = "box"  # the foot: "box" (the paper's static ankle limit) or "contact" (pinbal.model.contact)
     friction: float = 0.8  # Coulomb coefficient of the foot on the ground, with the contact
+    plan_delay: float = 0.0  # s: the plan's first torque acts this late after the push (a delay-aware plan)
 
     def __post_init__(self):
         if not (math.isfinite(self.time_step) and self.time_step > 0.0):
@@ -69,6 +70,9 @@ class BalanceSettings:
             raise InputError(f"support '{self.support}' is not one of {', '.join(SUPPORTS)}")
         if not (math.isfinite(self.friction) and self.friction >= 0.0):
             raise InputError(f"friction {self.friction} must be finite and non-negative")
+        if not (math.isfinite(self.plan_delay) and 0.0 <= self.plan_delay < self.horizon):
+            raise InputError(f"delay {self.plan_delay * 1e3:g} ms must be non-negative and shorter than the "
+                             f"horizon ({self.horizon:g} s)")
         weight = self.velocity_weight
         if weight is not None and not (math.isfinite(weight) and weight >= 0.0):
             raise InputError(f"velocity weight {weight} must be finite and non-negative "

@@ -26,6 +26,8 @@ RUNS = {  # name: the command line; each run writes --json NAME.json and --out N
     "lqr_stopped": ["lqr", "--body", "two_link", "--push", "20"],  # the hip stop catches it
     "contact": ["solve", "--body", "one_link", "--push", "2.5", "--support", "contact"],
     "contact_fails": ["lqr", "--body", "one_link", "--push", "20", "--support", "contact", "--friction", "0.05"],
+    "sensed": ["solve", "--body", "one_link", "--push", "2.5", "--delay", "50", "--predict", "--noise", "0.001,0.01",
+               "--model-error", "mass=1.1"],  # the loop's keys
 }
 
 
@@ -155,10 +157,10 @@ def test_the_summary_lists_every_key_of_solve_and_lqr(written):
 def test_the_trajectory_file_lists_every_key(written):
     out, _, _ = written
     documented = table("`trajectory.npz`", "Read it with")
-    for name in RUNS:
-        assert npz_keys(out / name / "trajectory.npz") == documented, name
+    for name in RUNS:  # "loop" only with the loop's options
+        assert npz_keys(out / name / "trajectory.npz") == documented - ({"loop"} if name != "sensed" else set()), name
     for path in (out / "rep" / "cache").rglob("*_*.npz"):  # <push>_<controller>.npz: without K
-        assert npz_keys(path) == documented - {"K"}, path
+        assert npz_keys(path) == documented - {"K", "loop"}, path
     with np.load(out / "solve" / "trajectory.npz") as data:
         units = set(json.loads(str(data["units"])))
     assert units == set(paragraph_names("`trajectory.npz`", "The `units` object")) - {"units"}

@@ -9,7 +9,10 @@ Constraints (``pinbal.solvers.augmented_lagrangian``), at the knots i = 1..N (x_
 
 every joint's URDF bounds, the ankle's included, tightened by m = ``settings.limit_margin`` so that
 a plan that meets them to the solver's tolerance (1e-7 rad) never touches the simulation's stops.
-The time step, horizon and weights are the ``pinbal.settings.BalanceSettings`` given.
+The time step, horizon and weights are the ``pinbal.settings.BalanceSettings`` given. A
+delay-aware plan (``settings.plan_delay`` D, ``pinbal.control.sensing``) starts from the state the
+pushed body reaches after d = D / T steps at the standing torque, zero, and spans the rest of the
+horizon: no torque can act on the push before it is sensed.
 
 Support (``settings.support``): ``"box"`` (the paper's), the ankle torque bounded by its constant
 static CoP limit; or ``"contact"``, the foot as a real support (``pinbal.model.contact``): the centre of
@@ -51,14 +54,22 @@ class BalanceProblem(ConstrainedProblem):
                                    velocity_weight=settings.velocity_weight_of(body),
                                    torque_weight=settings.torque_weight)
         self.lqr = upright_lqr(self.dynamics, self.criterion)
-        self.x0 = pushed_state(body, push) if start is None else np.array(start, dtype=float)
-        self.horizon = int(round(settings.horizon / dt))
+        self.coast = int(round(settings.plan_delay / dt))
+        self.x0 = self._coasted(pushed_state(body, push)) if start is None else np.array(start, dtype=float)
+        self.horizon = int(round(settings.horizon / dt)) - self.coast
         self.support = settings.support
         self.contact = Contact(body, settings.friction) if settings.support == "contact" else None
         self.u_lower = -body.tau_limit if self.contact is None else self.contact.u_lower
         self.u_upper = body.tau_limit if self.contact is None else self.contact.u_upper
         self.q_lower = body.q_lower + settings.limit_margin
         self.q_upper = body.q_upper - settings.limit_margin
+
+    def _coasted(self, x: np.ndarray) -> np.ndarray:
+        """The state ``coast`` steps after x with the standing torque, zero (a delay-aware plan's
+        start: its first torque acts ``settings.plan_delay`` after the push)."""
+        for _ in range(self.coast):
+            x = self.dynamics.step(x, np.zeros(self.body.nq))
+        return x
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """x+ = f(x, u), the plan's model (``pinbal.model.dynamics``)."""

@@ -11,7 +11,8 @@ largest push whose braking does, on pinbal's dynamics: semi-implicit Euler at th
 
 found by bisection. As T -> 0 it tends to the energy balance I w0^2 / 2 = u phi* - m g l (1 - cos
 phi*), phi* = arcsin(u / (m g l)) (with the paper's one-link body, 17.21 N s; at T = 0.01 s,
-17.45 N s: the discrete braking stops a push the continuous one cannot).
+17.45 N s: the discrete braking stops a push the continuous one cannot). With a loop delay of d
+steps (``pinbal.control.sensing``) the first d steps coast, tau = 0, and the braking starts after.
 """
 from __future__ import annotations
 
@@ -28,9 +29,11 @@ from pinbal.settings import TIME_STEP
 BISECTIONS = 60  # halvings of the bracket [0, 2 MAX]: to the last bits of a double
 
 
-def one_joint_bound(body: Body, direction: int = 1, dt: float = TIME_STEP) -> float:
+def one_joint_bound(body: Body, direction: int = 1, dt: float = TIME_STEP, delay_steps: int = 0) -> float:
     """The bound (N s) of a one-joint body pushed forward (``direction`` 1) or backward (-1), on the
-    box support (the ankle's torque limit, whatever the centre of pressure), at the step ``dt``."""
+    box support (the ankle's torque limit, whatever the centre of pressure), at the step ``dt``;
+    with a loop delay of ``delay_steps``, the body coasts that many steps at zero torque first (no
+    torque acts on the push before it is sensed: ``pinbal.control.sensing``)."""
     if body.nq != 1:
         raise InputError(f"{body.name} has {body.nq} joints: the exact bound is for a body of one joint")
     model, data, upright = body.model, body.model.createData(), np.zeros(1)
@@ -41,12 +44,14 @@ def one_joint_bound(body: Body, direction: int = 1, dt: float = TIME_STEP) -> fl
     ankle = -float(body.q_lower[0]) if turn < 0 else float(body.q_upper[0])  # rad to the ankle's bound
 
     def recovers(push: float) -> bool:
-        phi, rate = 0.0, abs(turn) * push
+        phi, rate, step = 0.0, abs(turn) * push, 0
         while rate > 0:
+            brake = torque if step >= delay_steps else 0.0
             if weight * math.sin(phi) >= torque or phi > ankle:
                 return False  # gravity's torque has reached the brake's: it can never stop
-            rate += dt * (weight * math.sin(phi) - torque) / inertia
+            rate += dt * (weight * math.sin(phi) - brake) / inertia
             phi += dt * rate
+            step += 1
         return weight * math.sin(phi) < torque and phi <= ankle
 
     low, high = 0.0, 2.0 * math.sqrt(2.0 * torque * math.pi / inertia) / abs(turn)  # beyond any stop

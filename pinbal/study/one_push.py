@@ -6,18 +6,21 @@ closed-loop trajectory, the one whose falls/saturation/strategy are reported.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from pinbal.control.optimize import SILENT, Report, solve_push
 from pinbal.control.problem import BalanceProblem
+from pinbal.control.sensing import IDEAL, Sensing, sensed
 from pinbal.control.simulate import Controller, Simulation, feedback_controller, linear_controller, simulate
 from pinbal.errors import InputError
 from pinbal.files import atomic_write, write_json
 from pinbal.model.body import Body
-from pinbal.model.perturbation import check_push
+from pinbal.model.contact import Contact
+from pinbal.model.dynamics import Dynamics
+from pinbal.model.perturbation import check_push, pushed_state
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import violation
 from pinbal.study.summary import Summary, summarise
@@ -39,41 +42,75 @@ class Run:
 
 def run_push(
     body: Body, push: float, controller: str = "ddp", settings: BalanceSettings = DEFAULT,
-    report: Report = SILENT, jobs: int = 1,
+    report: Report = SILENT, jobs: int = 1, sensing: Sensing = IDEAL, true_body: Body | None = None,
 ) -> Run:
     """Solve (ddp, on ``jobs`` processes) or not (lqr), then simulate the controller on the
-    nonlinear model; ``report`` gets the solve's lines and live status (``pinbal.control.optimize.Report``)."""
+    nonlinear model; ``report`` gets the solve's lines and live status (``pinbal.control.optimize.Report``).
+    ``sensing``: the loop's delay and noise (``pinbal.control.sensing``; with ``predict`` and a delay,
+    ddp's plan is the delay-aware one, ``settings.plan_delay``); ``true_body``: the body the
+    simulation runs on, when it is not ``body`` (``pinbal.model.model_error``)."""
     started = time.perf_counter()
     check_push(push)
+    problem = BalanceProblem(body, push, settings)  # the push's own: its cost and horizon summarise the loop
+    coast = sensing.delay_steps(problem.dt) if sensing.predict else 0
     if controller == "ddp":
-        optimum = solve_push(body, push, settings, report, jobs)
-        problem, solution = optimum.problem, optimum.solution
-        gains = solution.K
-        law = feedback_controller(solution.xs, solution.us, solution.K)
+        optimum = solve_push(body, push, replace(settings, plan_delay=coast * problem.dt), report, jobs)
+        plan, solution = optimum.problem, optimum.solution
+        gains = np.concatenate((np.zeros((coast, *solution.K.shape[1:])), solution.K))
+        law = shifted(feedback_controller(solution.xs, solution.us, solution.K), coast)
         details = {"seed": optimum.seed, "solves": optimum.solves, "converged": solution.converged,
                    "solver_reason": solution.reason, "optimized_cost": solution.cost,
-                   "plan_violation": violation(problem, solution.xs, solution.us),
+                   "plan_violation": violation(plan, solution.xs, solution.us),
                    "iterations": int(solution.iterations)}
-        if problem.contact is not None:
-            details["plan_contact_violation"] = problem.contact.violation(solution.xs, solution.us)
+        if plan.contact is not None:
+            details["plan_contact_violation"] = plan.contact.violation(solution.xs, solution.us)
     elif controller == "lqr":
-        problem = BalanceProblem(body, push, settings)
         gains = np.broadcast_to(-problem.lqr.gain, (problem.horizon, body.nq, 2 * body.nq))
         law, details = linear_controller(problem.lqr.gain), {"iterations": 0}
     else:
         raise InputError(f"controller must be one of {CONTROLLERS}")
-    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon, contact=problem.contact)
+    loop = ClosedLoop(problem, law, sensing, true_body)
+    sim = loop.simulate()
+    if not sensing.ideal:
+        details.update(sensing.as_dict())
+    if true_body is not None:
+        details["true_body"] = true_body.name
     seconds = time.perf_counter() - started
-    summary = summarise(problem, controller, sim, without_stops(problem, law, sim), **details, seconds=seconds)
+    summary = summarise(problem, controller, sim, loop.without_stops(sim), **details, seconds=seconds)
     return Run(problem, controller, sim, np.asarray(gains), summary)
 
 
-def without_stops(problem: BalanceProblem, law: Controller, sim: Simulation) -> Simulation | None:
-    """For a closed loop that a stop caught, the same controller on the model without stops
-    (does the stop save it?); None when no stop engaged."""
-    if not sim.stops_reached:
-        return None
-    return simulate(problem.dynamics, problem.x0, law, problem.horizon, stops=False, contact=problem.contact)
+def shifted(law: Controller, knots: int) -> Controller:
+    """The law of a plan that starts ``knots`` steps after the push (a delay-aware plan), on the
+    push's clock."""
+    return law if knots == 0 else (lambda k, x: law(k - knots, x))
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """A law on the push's problem, behind ``sensing``, simulated on ``true_body`` (None: the
+    problem's own body) from the state the push gives it."""
+
+    problem: BalanceProblem
+    law: Controller
+    sensing: Sensing = IDEAL
+    true_body: Body | None = None
+
+    def simulate(self, stops: bool = True) -> Simulation:
+        """The closed loop with the joint stops, or without (does a stop save it?)."""
+        problem, body = self.problem, self.true_body
+        if body is None:
+            dynamics, x0, contact = problem.dynamics, problem.x0, problem.contact
+        else:
+            dynamics, x0 = Dynamics(body, problem.dt), pushed_state(body, problem.push)
+            contact = None if problem.contact is None else Contact(body, problem.contact.friction)
+        controller = sensed(self.law, self.sensing, problem.dynamics, problem.horizon, problem.u_lower,
+                            problem.u_upper)
+        return simulate(dynamics, x0, controller, problem.horizon, stops=stops, contact=contact)
+
+    def without_stops(self, sim: Simulation) -> Simulation | None:
+        """For a loop ``sim`` that a stop caught, the same loop without stops; None when no stop engaged."""
+        return self.simulate(stops=False) if sim.stops_reached else None
 
 
 def save_run(run: Run, folder: Path) -> None:

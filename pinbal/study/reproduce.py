@@ -44,7 +44,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pinbal.control.problem import BalanceProblem
-from pinbal.control.simulate import Controller, Simulation, falls, feedback_controller, linear_controller, simulate
+from pinbal.control.simulate import Controller, Simulation, falls, feedback_controller, linear_controller
 from pinbal.engine import SERIAL, Engine, make_engine, running
 from pinbal.files import atomic_write, remove_partial_files, write_json
 from pinbal.model.body import BUILT_IN_BODIES, Body, load_body
@@ -54,7 +54,7 @@ from pinbal.solvers.boxddp import Solution
 from pinbal.study.claims import write_claims
 from pinbal.study.layout import body_label, direction_label, push_name, task_dir
 from pinbal.study.library import Entry, Library, LibraryPolicy, Step, body_key, build_library, grid_pushes, unreported
-from pinbal.study.one_push import without_stops
+from pinbal.study.one_push import ClosedLoop
 from pinbal.study.summary import SUMMARY_FIELDS, summarise
 from pinbal.study.trajectory_file import read_trajectory, write_trajectory
 
@@ -173,10 +173,11 @@ def closed_loop(problem: BalanceProblem, controller: str, library: Library | Non
         law = linear_controller(problem.lqr.gain)
     else:
         law, details = _library_controller(problem, controller, library)
-    sim = simulate(problem.dynamics, problem.x0, law, problem.horizon, contact=problem.contact)
+    loop = ClosedLoop(problem, law)
+    sim = loop.simulate()
     if controller.startswith("library"):
         details.update(library_trajectories=law.trajectories, distinct_knots_used=len(set(law.chosen)))
-    summary = summarise(problem, controller, sim, without_stops(problem, law, sim), **details)
+    summary = summarise(problem, controller, sim, loop.without_stops(sim), **details)
     return summary.as_dict(), sim
 
 

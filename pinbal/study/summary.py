@@ -63,6 +63,11 @@ class Summary:
     friction_peak: float | None = None  # the largest |Fx| / Fz
     contact_failure: str | None = None  # lifts, slips, tips: why no supported torque existed (a fall)
     plan_contact_violation: float | None = None  # the plan's largest contact constraint violation
+    delay: float | None = None  # s, the loop's delay (pinbal.control.sensing); given with the noise when either is
+    noise: list[float] | None = None  # rad, rad/s: the measurements' standard deviations
+    noise_seed: int | None = None
+    predict: bool | None = None  # the delay-aware controller (and plan)
+    true_body: str | None = None  # the body simulated, when not the planning one (pinbal.model.model_error)
 
     def as_dict(self) -> dict:
         """The summary as a JSON object (a table row), in field order, details given only."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from pinbal.control.optimize import SILENT, Report
+from pinbal.control.sensing import IDEAL, Sensing
 from pinbal.errors import InputError
 from pinbal.model.body import Body
 from pinbal.settings import DEFAULT, BalanceSettings
@@ -41,9 +42,11 @@ class Threshold:
 
 def find_threshold(body: Body, controller: str = "ddp", direction: int = 1, settings: BalanceSettings = DEFAULT,
                    tolerance: float = 0.05, largest: float = 50.0, on_probe: Callable[[Summary], None] | None = None,
-                   report: Report = SILENT, jobs: int = 1) -> Threshold:
+                   report: Report = SILENT, jobs: int = 1, sensing: Sensing = IDEAL,
+                   true_body: Body | None = None) -> Threshold:
     """Bracket on the grid, then bisect to ``tolerance`` N s (module docstring); ``on_probe`` is
-    told each probe's summary as it ends, ``report`` and ``jobs`` are each probe's ``run_push``'s."""
+    told each probe's summary as it ends; ``report``, ``jobs``, ``sensing`` and ``true_body`` are
+    each probe's ``run_push``'s."""
     if direction not in (-1, 1):
         raise InputError(f"direction {direction}: 1 (forward) or -1 (backward)")
     if not (math.isfinite(tolerance) and tolerance > 0) or not (math.isfinite(largest) and largest > 0):
@@ -51,7 +54,7 @@ def find_threshold(body: Body, controller: str = "ddp", direction: int = 1, sett
     probes: list[Summary] = []
 
     def falls(size: float) -> bool:
-        summary = run_push(body, direction * size, controller, settings, report, jobs).summary
+        summary = run_push(body, direction * size, controller, settings, report, jobs, sensing, true_body).summary
         probes.append(summary)
         if on_probe is not None:
             on_probe(summary)

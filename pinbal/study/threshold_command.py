@@ -10,6 +10,7 @@ import click
 from pinbal.errors import InputError, PinbalError
 from pinbal.settings import SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
+from pinbal.study.loop_options import loop_options, resolve_loop
 
 
 @click.command()
@@ -31,21 +32,24 @@ from pinbal.solvers.errors import SolverError
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
               help="Write the bracket and every probe's summary as JSON to this file ('-': standard output).")
 @click.option("--quiet", is_flag=True, help="No line per probe.")
-def threshold(body_name, foot_scale, direction, controller, tolerance, largest, support, jobs, json_path, quiet):
+@loop_options
+def threshold(body_name, foot_scale, direction, controller, tolerance, largest, support, jobs, json_path, quiet,
+              **loop):
     """The largest push a controller balances, bracketed and bisected.
 
     Probes the grid pushes (2.5 N s apart) in --direction until the first one falls, then halves
     the bracket between the last balanced push and the first fall until it is at most
     --tolerance wide. Each probe is a pinbal solve (or lqr) of its own, reported on stderr as it
     ends. A body of one joint also gets its exact bound: the largest impulse that braking at the
-    full ankle torque from the push on can stop, which no controller exceeds. The verdict is
-    taken to change once along the push's size.
+    full ankle torque from the first step it can act (after --delay) can stop, which no
+    controller exceeds. The verdict is taken to change once along the push's size.
 
     \b
     Examples:
       pinbal threshold --body one_link                        # just below its one-joint bound
       pinbal threshold --body two_link --controller lqr --direction backward
       pinbal threshold --body four_link --foot-scale 0.5 --json four_half.json
+      pinbal threshold --body one_link --delay 100 --predict  # the delay-aware optimum and its bound
     """
     from pinbal.files import write_json
     from pinbal.model.body import load_body
@@ -56,18 +60,23 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
     try:
         body = load_body(body_name, foot_scale)
         settings = BalanceSettings(support=support)
+        sensing, true_body = resolve_loop(body, settings, **loop)
 
         def told(summary):
             if not quiet:
                 verdict = "FALLS" if summary.falls else "balances"
                 click.echo(f"  {summary.push:+.3f} N s: {verdict}", err=True)
 
-        found = find_threshold(body, controller, sign, settings, tolerance, largest, told, jobs=jobs)
-        bound = one_joint_bound(body, sign) if body.nq == 1 and support == "box" else None
+        found = find_threshold(body, controller, sign, settings, tolerance, largest, told, jobs=jobs,
+                               sensing=sensing, true_body=true_body)
+        exact = body.nq == 1 and support == "box" and true_body is None
+        bound = one_joint_bound(body, sign, delay_steps=sensing.delay_steps(settings.time_step)) if exact else None
     except (PinbalError, SolverError) as error:
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2 if isinstance(error, InputError) else 1)
     result = {"body": body.source, "foot_scale": foot_scale, "support": support, "tolerance": tolerance,
+              **({} if sensing.ideal else sensing.as_dict()),
+              **({} if true_body is None else {"true_body": true_body.name}),
               "one_joint_bound": bound, **found.as_dict()}
     to_stdout = json_path is not None and str(json_path) == "-"
     click.echo(_line(body.name, foot_scale, found, bound), err=to_stdout)

@@ -59,6 +59,9 @@ class Trajectory:
     optimized_cost: float
 
 
+LOOP_KEYS = ("delay", "noise", "noise_seed", "predict", "true_body")
+
+
 def write_trajectory(path: Path, sim: Simulation, summary: dict, gains: np.ndarray | None = None) -> None:
     """Write the closed loop ``sim``, the fields of its ``summary`` and the feedback ``gains`` (if
     any) to ``path``; not atomically: callers write a temporary file through ``atomic_write``."""
@@ -69,6 +72,9 @@ def write_trajectory(path: Path, sim: Simulation, summary: dict, gains: np.ndarr
         "push": summary["push"], "foot_scale": summary["foot_scale"], "controller": summary["controller"],
         "cost": summary["cost"], "optimized_cost": summary.get("optimized_cost", np.nan),
     }
+    loop = {key: summary[key] for key in LOOP_KEYS if key in summary}
+    if loop:  # the closed loop's sensing and simulated body (pinbal.control.sensing, pinbal.model.model_error)
+        arrays["loop"] = json.dumps(loop)
     if gains is not None:
         arrays["K"] = gains
     with open(path, "wb") as stream:
