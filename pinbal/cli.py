@@ -23,6 +23,7 @@ from pinbal.errors import FileSystemError, InputError, PinbalError, Terminated
 from pinbal.settings import BUILT_IN_BODIES, DEFAULT, SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
 from pinbal.study.loop_options import loop_options, resolve_loop
+from pinbal.study.push_options import push_options, resolve_push
 
 MAX_HORIZON = 120.0  # s
 SHORT_LABELS = {"ankle": "a", "hip": "h", "squat": "s", "arm": "arm", "fall": "F"}  # F: falls
@@ -35,8 +36,9 @@ def _common_options(command):
                           "see pinbal bodies), or a path to a URDF obeying pinbal's conventions "
                           "(root link 'foot' with a box collision, a 'push' link, revolute joints about 0 -1 0)."),
         click.option("--push", type=float, default=15.0, show_default=True,
-                     help="Horizontal impulse at the body's push site, N s: its URDF's 'push' link (mid-torso on "
-                          "the built-in bodies); positive pushes forward (+x)."),
+                     help="The push's impulse, N s, horizontal at the body's push site (its URDF's 'push' link: "
+                          "mid-torso on the built-in bodies) unless --site and --angle say otherwise; positive "
+                          "pushes forward (+x). With --duration, the total impulse of its force."),
         click.option("--foot-scale", type=float, default=1.0, show_default=True,
                      help="Foot size relative to the URDF's; scales the ankle torque limit (0.5 = half foot)."),
         click.option("--horizon", type=float, default=DEFAULT.horizon, show_default=True,
@@ -107,7 +109,8 @@ def _collections_paused():
 
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
-         debug=False, support="box", friction=DEFAULT.friction, jobs=1, **loop):
+         debug=False, support="box", friction=DEFAULT.friction, jobs=1, duration=0.0, profile="rect", site=None,
+         angle=0.0, **loop):
     with _collections_paused():  # Pinocchio, numba and scipy: imported when a command runs
         from threadpoolctl import threadpool_limits
 
@@ -123,9 +126,9 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         if jobs < 1:
             raise InputError(f"--jobs must be at least 1, not {jobs}")
         _check_friction_needs_contact(support)
-        settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
-                                   friction=friction)
         body = load_body(body_name, foot_scale)
+        settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
+                                   friction=friction, push_shape=resolve_push(body, duration, profile, site, angle))
         sensing, true_body = resolve_loop(body, settings, **loop)
         if not quiet:
             _notice_compiles([body] if true_body is None else [body, true_body], [controller], support)
@@ -247,6 +250,7 @@ def cli(context):
 
 @cli.command()
 @_common_options
+@push_options
 @loop_options
 @click.option("--jobs", type=int, default=lambda: min(2, os.cpu_count() or 1), show_default="2, or 1 on one core",
               help="Processes that share each rung's independent solves (the same plan as on one). A rung's "
@@ -272,6 +276,7 @@ def solve(**options):
 
 @cli.command()
 @_common_options
+@push_options
 @loop_options
 def lqr(**options):
     """The LQR baseline: same criterion linearised at upright, torques clipped to the limits.

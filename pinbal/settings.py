@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 from pinbal.errors import InputError
+from pinbal.push_shape import IMPULSE, PushShape
 
 TIME_STEP = 0.01  # s, the paper's T
 ANGLE_WEIGHT = 1.0  # wq and wt of the paper's criterion (pinbal.control.criterion)
@@ -60,6 +61,7 @@ class BalanceSettings:
     support: str = "box"  # the foot: "box" (the paper's static ankle limit) or "contact" (pinbal.model.contact)
     friction: float = 0.8  # Coulomb coefficient of the foot on the ground, with the contact
     plan_delay: float = 0.0  # s: the plan's first torque acts this late after the push (a delay-aware plan)
+    push_shape: PushShape = IMPULSE  # the push's duration, profile, site and angle (pinbal.push_shape)
 
     def __post_init__(self):
         if not (math.isfinite(self.time_step) and self.time_step > 0.0):
@@ -73,6 +75,12 @@ class BalanceSettings:
         if not (math.isfinite(self.plan_delay) and 0.0 <= self.plan_delay < self.horizon):
             raise InputError(f"delay {self.plan_delay * 1e3:g} ms must be non-negative and shorter than the "
                              f"horizon ({self.horizon:g} s)")
+        if self.push_shape.duration >= self.horizon:
+            raise InputError(f"push duration {self.push_shape.duration:g} s must be shorter than the horizon "
+                             f"({self.horizon:g} s)")
+        if self.support != "box" and not self.push_shape.impulsive:
+            raise InputError("a push that lasts is modelled on the box support only: its force would change the "
+                             "ground wrench, which the contact support does not take in")
         weight = self.velocity_weight
         if weight is not None and not (math.isfinite(weight) and weight >= 0.0):
             raise InputError(f"velocity weight {weight} must be finite and non-negative "

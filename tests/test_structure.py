@@ -185,7 +185,7 @@ LAYERS = {  # a package: the packages it may not import (pinbal/'s own modules: 
     "pinbal.control": ("pinbal.study", "pinbal.viz"),
     "pinbal.study": (),
 }
-SHARED = ("pinbal.engine", "pinbal.errors", "pinbal.files", "pinbal.live_line", "pinbal.settings")
+SHARED = ("pinbal.engine", "pinbal.errors", "pinbal.files", "pinbal.live_line", "pinbal.push_shape", "pinbal.settings")
 
 
 def test_the_concepts_are_layered():

@@ -15,6 +15,7 @@ import pytest
 from pinbal.model.body import load_body
 from pinbal.model.one_joint_bound import one_joint_bound
 from pinbal.model.perturbation import push_velocity
+from pinbal.push_shape import PushShape
 from pinbal.settings import BalanceSettings
 from pinbal.study.threshold import find_threshold
 
@@ -92,3 +93,63 @@ def test_bad_input_is_one_line_and_status_2(arguments, words):
 def test_a_body_of_two_joints_has_no_exact_bound():
     with pytest.raises(Exception, match="the exact bound is for a body of one joint"):
         one_joint_bound(load_body("two_link"))
+
+
+RECTANGLES = [0.01, 0.1, 0.5, 1.0]  # s
+SLOW_DDP = {0.5, 1.0}  # s: the ddp thresholds of the longest rectangles take 20-80 s each
+
+
+@pytest.mark.parametrize("foot", [1.0, 0.5])
+def test_a_rectangle_s_bound_is_exact_and_a_long_half_sine_s_is_bracketed(foot):
+    """Full braking proves a push lost; braking then holding still balances it: for an impulse and
+    a rectangle the two pushes are the same, for a long half-sine the known push can be leaned into."""
+    body = load_body("one_link", foot)
+    for duration in RECTANGLES:
+        shape = PushShape(duration=duration)
+        assert one_joint_bound(body, 1, shape=shape) == one_joint_bound(body, 1, shape=shape, braking="hold")
+        assert one_joint_bound(body, -1, shape=shape) == one_joint_bound(body, 1, shape=shape)
+    sine = PushShape(duration=1.0, profile="half-sine")
+    assert one_joint_bound(body, 1, shape=sine, braking="hold") < 0.8 * one_joint_bound(body, 1, shape=sine)
+
+
+def test_the_bound_grows_smoothly_with_the_duration_from_the_impulse_s():
+    body = load_body("one_link")
+    durations = np.linspace(0.0, 1.0, 21)
+    bounds = np.array([one_joint_bound(body, 1, shape=PushShape(duration=d)) for d in durations])
+    assert one_joint_bound(body, 1, shape=PushShape(duration=0.01)) == pytest.approx(bounds[0], rel=0.01)
+    steps = np.diff(bounds)
+    assert np.all(steps > 0) and np.all(np.abs(np.diff(steps)) < 0.5 * steps[1:])  # rising, no jump
+
+
+def rectangle_cases():
+    for foot in (1.0, 0.5):
+        for duration in RECTANGLES:
+            for controller in ("ddp", "lqr"):
+                slow = controller == "ddp" and duration in SLOW_DDP
+                yield pytest.param(foot, duration, controller, marks=[pytest.mark.slow] if slow else [])
+
+
+@pytest.mark.parametrize("foot, duration, controller", rectangle_cases())
+def test_the_one_link_threshold_of_a_rectangle_push_sits_below_its_bound(foot, duration, controller):
+    """No controller passes the bound; the known-push optimum comes within 1 % below it."""
+    body, shape = load_body("one_link", foot), PushShape(duration=duration)
+    bound = one_joint_bound(body, 1, shape=shape)
+    found = find_threshold(body, controller, 1, BalanceSettings(push_shape=shape), tolerance=0.05, largest=60.0)
+    assert found.balanced <= bound * (1 + FALL_RULE_SLACK)
+    if controller == "ddp":
+        assert found.balanced >= bound * (1 - BELOW_BOUND)
+
+
+def test_a_10_ms_push_has_the_impulse_s_threshold_within_1_percent():
+    body = load_body("one_link", 0.5)
+    impulse = find_threshold(body, "ddp", 1, tolerance=0.05).balanced
+    short = find_threshold(body, "ddp", 1, BalanceSettings(push_shape=PushShape(duration=0.01)), tolerance=0.05)
+    assert short.balanced == pytest.approx(impulse, rel=0.01)
+
+
+@pytest.mark.slow
+def test_the_optimum_leans_into_a_known_half_sine_up_to_the_full_braking_bound():
+    body, shape = load_body("one_link"), PushShape(duration=0.5, profile="half-sine")
+    found = find_threshold(body, "ddp", 1, BalanceSettings(push_shape=shape), tolerance=0.05)
+    assert one_joint_bound(body, 1, shape=shape, braking="hold") < found.balanced
+    assert found.balanced == pytest.approx(one_joint_bound(body, 1, shape=shape), rel=BELOW_BOUND)

@@ -14,6 +14,10 @@ delay-aware plan (``settings.plan_delay`` D, ``pinbal.control.sensing``) starts 
 pushed body reaches after d = D / T steps at the standing torque, zero, and spans the rest of the
 horizon: no torque can act on the push before it is sensed.
 
+A push that lasts (``settings.push_shape``, ``pinbal.model.perturbation``) is known to the plan: it
+starts at the push's onset, upright at rest, and its dynamics carry the push's force at the knots
+it acts (``pinbal.model.push_force``; plan knot i is the push's step i + d).
+
 Support (``settings.support``): ``"box"`` (the paper's), the ankle torque bounded by its constant
 static CoP limit; or ``"contact"``, the foot as a real support (``pinbal.model.contact``): the centre of
 pressure on the sole, Fz >= 0 and |Fx| <= friction Fz, as control constraints C(x) u <= d(x) of
@@ -31,6 +35,7 @@ from pinbal.model.compiled_contact import rollout
 from pinbal.model.contact import Contact
 from pinbal.model.dynamics import Dynamics
 from pinbal.model.perturbation import pushed_state
+from pinbal.model.push_force import PushForce
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import ConstrainedProblem
 from pinbal.solvers.boxddp import Derivatives
@@ -55,7 +60,9 @@ class BalanceProblem(ConstrainedProblem):
                                    torque_weight=settings.torque_weight)
         self.lqr = upright_lqr(self.dynamics, self.criterion)
         self.coast = int(round(settings.plan_delay / dt))
-        self.x0 = self._coasted(pushed_state(body, push)) if start is None else np.array(start, dtype=float)
+        self.push_force = PushForce.of(body, push, settings.push_shape, dt)
+        self.x0 = (self._coasted(pushed_state(body, push, settings.push_shape)) if start is None
+                   else np.array(start, dtype=float))
         self.horizon = int(round(settings.horizon / dt)) - self.coast
         self.support = settings.support
         self.contact = Contact(body, settings.friction) if settings.support == "contact" else None
@@ -67,12 +74,24 @@ class BalanceProblem(ConstrainedProblem):
     def _coasted(self, x: np.ndarray) -> np.ndarray:
         """The state ``coast`` steps after x with the standing torque, zero (a delay-aware plan's
         start: its first torque acts ``settings.plan_delay`` after the push)."""
-        for _ in range(self.coast):
-            x = self.dynamics.step(x, np.zeros(self.body.nq))
+        for k in range(self.coast):
+            x = self.dynamics.step(x, self._pushing(k, x))
         return x
 
+    def _pushing(self, step: int, x: np.ndarray) -> np.ndarray:
+        """The push's force as a torque at the push's step ``step`` (zero when it does not act)."""
+        n = self.body.nq
+        return np.zeros(n) if self.push_force is None else self.push_force.torque(step, x[:n])
+
+    def _forced(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
+        """us + Q_k(q) at the knots xs[:len(us)]: the torques the step meets (the push's own added)."""
+        if self.push_force is None:
+            return us
+        return us + self.push_force.torques(self.coast, xs[: len(us), : self.body.nq])
+
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """x+ = f(x, u), the plan's model (``pinbal.model.dynamics``)."""
+        """x+ = f(x, u), the plan's model (``pinbal.model.dynamics``), of a knot the push does not act on
+        (``closed_loop_rollout`` and ``steps`` give the push's knots theirs)."""
         return self.dynamics.step(x, u)
 
     def control_constraint(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -85,19 +104,36 @@ class BalanceProblem(ConstrainedProblem):
         contact support projected onto it, ``pinbal.model.compiled_contact``), where the compiled kernels
         agree with Pinocchio's; else the solver's own loop. K, xs_ref None: no feedback; offsets None: zero."""
         compiled = self.dynamics.compiled if self.contact is None else self.contact.compiled is not None
-        if not compiled:
+        if not compiled and self.push_force is None:
             return super().closed_loop_rollout(u_ff, K, xs_ref, offsets)
         count, nu, nx = len(u_ff), u_ff.shape[1], len(self.x0)
         if K is None:
             K, xs_ref = np.zeros((count, nu, nx)), np.zeros((count, nx))
         offsets = np.zeros((count, nx)) if offsets is None else offsets
+        if self.push_force is not None:
+            return self._pushed_rollout(u_ff, K, xs_ref, offsets, compiled)
         if self.contact is None:
             return self.dynamics.rollout(self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
         return rollout(self.contact.compiled, self.dt, self.x0, u_ff, K, xs_ref, offsets, self.u_lower, self.u_upper)
 
+    def _pushed_rollout(self, u_ff, K, xs_ref, offsets, compiled: bool):
+        """The closed-loop rollout of a push that lasts (box support): knot by knot while the push acts
+        (all the way without compiled kernels), then the compiled rollout from there."""
+        count = len(u_ff)
+        head = min(count, max(0, self.push_force.knots - self.coast)) if compiled else count
+        xs, us = np.empty((count + 1, len(self.x0))), np.empty((count, u_ff.shape[1]))
+        xs[0] = self.x0
+        for i in range(head):
+            us[i] = np.clip(u_ff[i] + K[i] @ (xs[i] - xs_ref[i]), self.u_lower, self.u_upper)
+            xs[i + 1] = self.dynamics.step(xs[i], us[i] + self._pushing(self.coast + i, xs[i])) - offsets[i]
+        if head < count:
+            xs[head:], us[head:] = self.dynamics.rollout(xs[head], u_ff[head:], K[head:], xs_ref[head:],
+                                                         offsets[head:], self.u_lower, self.u_upper)
+        return xs, us
+
     def steps(self, xs: np.ndarray, us: np.ndarray) -> np.ndarray:
         """The gaps' hook: f(x_i, u_i) at every knot in one call (``pinbal.model.dynamics.Dynamics.steps``)."""
-        return self.dynamics.steps(xs, us)
+        return self.dynamics.steps(xs, self._forced(xs, us))
 
     def terminal_cost(self, x: np.ndarray) -> float:
         """The LQR value x'Px."""
@@ -114,7 +150,7 @@ class BalanceProblem(ConstrainedProblem):
 
     def derivatives(self, xs: np.ndarray, us: np.ndarray) -> Derivatives:
         """The dynamics' Jacobians and the cost's derivatives at every knot, the terminal value's last."""
-        fx, fu = self.dynamics.jacobians(xs[:-1], us)
+        fx, fu = self._jacobians(xs[:-1], us)
         lx, lu, lxx, luu = self.criterion.derivatives(xs[:-1], us)
         P = self.lqr.P
         return Derivatives(
@@ -128,7 +164,8 @@ class BalanceProblem(ConstrainedProblem):
         stacked (B, ...) (the solver's batched hook): the Jacobians of all B N knots in one call."""
         count, n_steps, nx = us.shape[0], us.shape[1], xs.shape[2]
         knots_x, knots_u = xs[:, :-1].reshape(-1, nx), us.reshape(count * n_steps, -1)
-        fx, fu = self.dynamics.jacobians(knots_x, knots_u)
+        fx, fu = (self.dynamics.jacobians(knots_x, knots_u) if self.push_force is None else
+                  tuple(np.concatenate(parts) for parts in zip(*(self._jacobians(x[:-1], u) for x, u in zip(xs, us)))))
         lx, lu, lxx, luu = self.criterion.derivatives(knots_x, knots_u)
         P = self.lqr.P
         rows = None if self.contact is None else tuple(
@@ -140,6 +177,14 @@ class BalanceProblem(ConstrainedProblem):
             terminal_lx=np.array([2.0 * P @ x for x in xs[:, -1]]),
             terminal_lxx=np.broadcast_to(2.0 * P, (count, nx, nx)), control_constraints=rows,
         )
+
+    def _jacobians(self, xs: np.ndarray, us: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """fx, fu of one trajectory's knots xs (N, 2n), us (N, n), the push's force in those it acts on
+        (``pinbal.model.push_force``)."""
+        fx, fu = self.dynamics.jacobians(xs, self._forced(xs, us))
+        if self.push_force is not None:
+            self.push_force.add_to_jacobians(self.coast, xs[:, : self.body.nq], fx, fu)
+        return fx, fu
 
     def _contact_linearised(self, xs: np.ndarray, us: np.ndarray):
         """(C, d, Cx) of the contact limits at the knots (``pinbal.solvers.boxddp.Derivatives``)."""

@@ -31,6 +31,7 @@ import numpy as np
 from pinbal.control.simulate import Controller
 from pinbal.errors import InputError
 from pinbal.model.dynamics import Dynamics
+from pinbal.model.push_force import PushForce
 
 
 @dataclass(frozen=True)
@@ -67,10 +68,11 @@ IDEAL = Sensing()
 
 
 def sensed(law: Controller, sensing: Sensing, model: Dynamics, steps: int, lower: np.ndarray,
-           upper: np.ndarray) -> Controller:
+           upper: np.ndarray, push: PushForce | None = None) -> Controller:
     """The controller that ``pinbal.control.simulate.simulate`` calls with the true state x_k at step
     k = 0, 1, ..., ``steps`` - 1 in turn: ``law`` behind the sensing (module docstring), its
-    predictions on ``model``, the torques it sends clipped to [lower, upper]."""
+    predictions on ``model`` with the known force of a push that lasts (``push``), the torques it
+    sends clipped to [lower, upper]."""
     if sensing.ideal:
         return law
     n, d = model.n, sensing.delay_steps(model.dt)
@@ -86,7 +88,8 @@ def sensed(law: Controller, sensing: Sensing, model: Dynamics, steps: int, lower
             if sensing.predict:
                 predicted = measured
                 for j in range(k, k + d):
-                    predicted = model.step(predicted, sent[j])
+                    acting = sent[j] if push is None else sent[j] + push.torque(j, predicted[:n])
+                    predicted = model.step(predicted, acting)
                 sent[k + d] = np.clip(law(k + d, predicted), lower, upper)
             else:
                 sent[k + d] = np.clip(law(k, measured), lower, upper)

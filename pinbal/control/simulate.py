@@ -33,6 +33,7 @@ import numpy as np
 from pinbal.model.body import Body
 from pinbal.model.contact import REASONS, Contact
 from pinbal.model.dynamics import Dynamics
+from pinbal.model.push_force import PushForce
 from pinbal.solvers.qp import InfeasibleQP, project
 
 FALL_TOLERANCE = 0.1  # rad
@@ -105,10 +106,11 @@ def cop_saturated(contact: Contact, wrenches: np.ndarray) -> bool:
 
 
 def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: int, stops: bool = True,
-             contact: Contact | None = None) -> Simulation:
+             contact: Contact | None = None, push: PushForce | None = None) -> Simulation:
     """Run tau_i = clip(controller(i, x_i)) from x0 for ``steps`` steps; ``stops=False`` leaves out
     the joint stops (the plan's model: what the closed loop would do without them); ``contact``:
-    the foot as a real support (the module docstring)."""
+    the foot as a real support (the module docstring); ``push``: the force of a push that lasts,
+    acting beside the torques (``pinbal.model.push_force``; ``tau`` keeps the torques alone)."""
     body, n = dynamics.body, dynamics.n
     lower, upper = (-body.tau_limit, body.tau_limit) if contact is None else (contact.u_lower, contact.u_upper)
     xs = np.empty((steps + 1, 2 * n))
@@ -129,10 +131,11 @@ def simulate(dynamics: Dynamics, x0: np.ndarray, controller: Controller, steps: 
                 xs[i + 1:] = xs[i]
                 break
             wrenches[i] = contact.wrench(xs[i, :n], xs[i, n:], tau[i])
+        acting = tau[i] if push is None else tau[i] + push.torque(i, xs[i, :n])
         if stops:
-            xs[i + 1], impulses[i] = dynamics.physical_step(xs[i], tau[i])
+            xs[i + 1], impulses[i] = dynamics.physical_step(xs[i], acting)
         else:
-            xs[i + 1] = dynamics.step(xs[i], tau[i])
+            xs[i + 1] = dynamics.step(xs[i], acting)
     t = dynamics.dt * np.arange(steps + 1)
     saturated = ankle_saturated(body, tau) if contact is None else cop_saturated(contact, wrenches)
     return Simulation(t, xs, tau, falls(body, xs) or failure is not None, saturated, impulses,

@@ -21,6 +21,8 @@ from pinbal.model.body import Body
 from pinbal.model.contact import Contact
 from pinbal.model.dynamics import Dynamics
 from pinbal.model.perturbation import check_push, pushed_state
+from pinbal.model.push_force import PushForce
+from pinbal.push_shape import IMPULSE
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import violation
 from pinbal.study.summary import Summary, summarise
@@ -75,6 +77,8 @@ def run_push(
         details.update(sensing.as_dict())
     if true_body is not None:
         details["true_body"] = true_body.name
+    if settings.push_shape != IMPULSE:
+        details.update(settings.push_shape.as_dict())
     seconds = time.perf_counter() - started
     summary = summarise(problem, controller, sim, loop.without_stops(sim), **details, seconds=seconds)
     return Run(problem, controller, sim, np.asarray(gains), summary)
@@ -98,15 +102,16 @@ class ClosedLoop:
 
     def simulate(self, stops: bool = True) -> Simulation:
         """The closed loop with the joint stops, or without (does a stop save it?)."""
-        problem, body = self.problem, self.true_body
+        problem, body, shape = self.problem, self.true_body, self.problem.settings.push_shape
         if body is None:
-            dynamics, x0, contact = problem.dynamics, problem.x0, problem.contact
+            dynamics, x0, contact, push = problem.dynamics, problem.x0, problem.contact, problem.push_force
         else:
-            dynamics, x0 = Dynamics(body, problem.dt), pushed_state(body, problem.push)
+            dynamics, x0 = Dynamics(body, problem.dt), pushed_state(body, problem.push, shape)
             contact = None if problem.contact is None else Contact(body, problem.contact.friction)
+            push = PushForce.of(body, problem.push, shape, problem.dt)
         controller = sensed(self.law, self.sensing, problem.dynamics, problem.horizon, problem.u_lower,
-                            problem.u_upper)
-        return simulate(dynamics, x0, controller, problem.horizon, stops=stops, contact=contact)
+                            problem.u_upper, problem.push_force)
+        return simulate(dynamics, x0, controller, problem.horizon, stops=stops, contact=contact, push=push)
 
     def without_stops(self, sim: Simulation) -> Simulation | None:
         """For a loop ``sim`` that a stop caught, the same loop without stops; None when no stop engaged."""

@@ -68,6 +68,10 @@ class Summary:
     noise_seed: int | None = None
     predict: bool | None = None  # the delay-aware controller (and plan)
     true_body: str | None = None  # the body simulated, when not the planning one (pinbal.model.model_error)
+    push_duration: float | None = None  # s, of a push other than the paper's (pinbal.push_shape), with:
+    push_profile: str | None = None  # rect, half-sine
+    push_site: str | None = None  # LINK@HEIGHT; None: the URDF's push link
+    push_angle: float | None = None  # degrees above the horizontal
 
     def as_dict(self) -> dict:
         """The summary as a JSON object (a table row), in field order, details given only."""

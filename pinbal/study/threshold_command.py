@@ -11,6 +11,7 @@ from pinbal.errors import InputError, PinbalError
 from pinbal.settings import SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
 from pinbal.study.loop_options import loop_options, resolve_loop
+from pinbal.study.push_options import push_options, resolve_push
 
 
 @click.command()
@@ -32,17 +33,21 @@ from pinbal.study.loop_options import loop_options, resolve_loop
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
               help="Write the bracket and every probe's summary as JSON to this file ('-': standard output).")
 @click.option("--quiet", is_flag=True, help="No line per probe.")
+@push_options
 @loop_options
 def threshold(body_name, foot_scale, direction, controller, tolerance, largest, support, jobs, json_path, quiet,
-              **loop):
+              duration, profile, site, angle, **loop):
     """The largest push a controller balances, bracketed and bisected.
 
     Probes the grid pushes (2.5 N s apart) in --direction until the first one falls, then halves
     the bracket between the last balanced push and the first fall until it is at most
     --tolerance wide. Each probe is a pinbal solve (or lqr) of its own, reported on stderr as it
-    ends. A body of one joint also gets its exact bound: the largest impulse that braking at the
-    full ankle torque from the first step it can act (after --delay) can stop, which no
-    controller exceeds. The verdict is taken to change once along the push's size.
+    ends. A body of one joint also gets its exact bound: the largest push that braking at the
+    full ankle torque from the first step it can act (after --delay) does not prove lost; no
+    controller exceeds it. Where full braking would stop the body before a lasting push's peak
+    (a long half-sine), a controller that brakes and then holds still does less, and the line
+    says how much: knowing the push, the optimum leans into it first. The verdict is taken to
+    change once along the push's size.
 
     \b
     Examples:
@@ -50,16 +55,17 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
       pinbal threshold --body two_link --controller lqr --direction backward
       pinbal threshold --body four_link --foot-scale 0.5 --json four_half.json
       pinbal threshold --body one_link --delay 100 --predict  # the delay-aware optimum and its bound
+      pinbal threshold --body two_link --duration 0.3 --profile half-sine --site torso@0.8
     """
     from pinbal.files import write_json
     from pinbal.model.body import load_body
-    from pinbal.model.one_joint_bound import one_joint_bound
+    from pinbal.push_shape import IMPULSE
     from pinbal.study.threshold import find_threshold
 
     sign = 1 if direction == "forward" else -1
     try:
         body = load_body(body_name, foot_scale)
-        settings = BalanceSettings(support=support)
+        settings = BalanceSettings(support=support, push_shape=resolve_push(body, duration, profile, site, angle))
         sensing, true_body = resolve_loop(body, settings, **loop)
 
         def told(summary):
@@ -69,15 +75,16 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
 
         found = find_threshold(body, controller, sign, settings, tolerance, largest, told, jobs=jobs,
                                sensing=sensing, true_body=true_body)
-        exact = body.nq == 1 and support == "box" and true_body is None
-        bound = one_joint_bound(body, sign, delay_steps=sensing.delay_steps(settings.time_step)) if exact else None
+        bound = _one_joint_bounds(body, sign, settings, sensing) if true_body is None else None
     except (PinbalError, SolverError) as error:
         click.echo(f"pinbal: error: {error}", err=True)
         sys.exit(2 if isinstance(error, InputError) else 1)
     result = {"body": body.source, "foot_scale": foot_scale, "support": support, "tolerance": tolerance,
               **({} if sensing.ideal else sensing.as_dict()),
               **({} if true_body is None else {"true_body": true_body.name}),
-              "one_joint_bound": bound, **found.as_dict()}
+              **({} if settings.push_shape == IMPULSE else settings.push_shape.as_dict()),
+              "one_joint_bound": None if bound is None else bound[0],
+              "one_joint_braking_and_holding": None if bound is None else bound[1], **found.as_dict()}
     to_stdout = json_path is not None and str(json_path) == "-"
     click.echo(_line(body.name, foot_scale, found, bound), err=to_stdout)
     if to_stdout:
@@ -86,10 +93,26 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
         write_json(json_path, result)
 
 
-def _line(name: str, foot_scale: float, found, bound: float | None) -> str:
+def _one_joint_bounds(body, sign: int, settings: BalanceSettings, sensing) -> list[float] | None:
+    """[the bound, the braking-and-holding controller's push] (``pinbal.model.one_joint_bound``) of a
+    one-joint body on the box support; None for any other."""
+    from pinbal.model.one_joint_bound import one_joint_bound
+
+    if body.nq != 1 or settings.support != "box":
+        return None
+    delay = sensing.delay_steps(settings.time_step)
+    return [one_joint_bound(body, sign, delay_steps=delay, shape=settings.push_shape, braking=braking)
+            for braking in ("full", "hold")]
+
+
+def _line(name: str, foot_scale: float, found, bound: list[float] | None) -> str:
     """'one_link (ddp), forward, foot x1: balances up to +17.148 N s, falls at +17.188 (12 probes); ...'."""
     where = f"{name} ({found.controller}), {'forward' if found.direction > 0 else 'backward'}, foot x{foot_scale:g}"
     balanced = "balances no probed push" if found.balanced is None else f"balances up to {found.balanced:+.3f} N s"
     falls = "no probed push falls" if found.falls is None else f"falls at {found.falls:+.3f} N s"
     line = f"{where}: {balanced}, {falls} ({len(found.probes)} probes)"
-    return line + (f"; the one-joint bound: {bound:.3f} N s" if bound is not None else "")
+    if bound is None:
+        return line
+    full, held = bound
+    line += f"; the one-joint bound: {full:.3f} N s"
+    return line if full - held <= 1e-9 * max(1.0, full) else line + f" (braking and holding balances {held:.3f})"

@@ -8,7 +8,8 @@ of pinbal's numerics:
          q_lower <= q_i <= q_upper (i = 1..N),  u_lower <= u_i <= u_upper,  x_0 given,
 
 with every state x_1..x_N and control u_0..u_{N-1} a decision variable and the dynamics as equality
-defects (hard bounds, no joint stops, no soft-limit penalty). The chain's equations of motion
+defects (hard bounds, no joint stops, no soft-limit penalty). A push that lasts adds its force's
+generalised forces J(q)' f_i to u_i, J differentiated by CasADi from the site's position. The chain's equations of motion
 M(q) a + b(q, v) = tau are written by hand in CasADi (the PyPI Pinocchio has no
 ``pinocchio.casadi``): the NLP uses them in inverse-dynamics form, and a = M^-1 (tau - b) is checked
 against ``pinocchio.aba``; the returned defects are measured with ``pinocchio.aba`` itself.
@@ -58,6 +59,20 @@ def _rotate(angle, xz):
     return ca.vertcat(c * xz[0] + s * xz[1], -s * xz[0] + c * xz[1])
 
 
+def _chain(model: pin.Model, q: ca.SX, v: ca.SX):
+    """Per joint frame i: its angle theta_i, rate omega_i and origin as [(frame whose angle rotates r,
+    r), ...] (``_mass_and_bias``'s docstring)."""
+    angles, omegas = {0: ca.SX(0)}, {0: ca.SX(0)}
+    paths = {0: []}
+    for i in range(1, model.njoints):
+        parent, placement = model.parents[i], model.jointPlacements[i]
+        sign = _axis_sign(model.joints[i])
+        angles[i] = angles[parent] + _y_angle(placement.rotation) + sign * q[model.joints[i].idx_q]
+        omegas[i] = omegas[parent] + sign * v[model.joints[i].idx_q]
+        paths[i] = paths[parent] + [(parent, np.asarray(placement.translation, dtype=float)[[0, 2]])]
+    return angles, omegas, paths
+
+
 def _mass_and_bias(model: pin.Model, q: ca.SX, v: ca.SX):
     """Mass matrix M(q) and bias b(q, v) (M a + b = tau) of a planar chain of revolute joints about +-y.
 
@@ -72,16 +87,10 @@ def _mass_and_bias(model: pin.Model, q: ca.SX, v: ca.SX):
     """
     n = model.nq
     gravity = np.asarray(model.gravity.linear, dtype=float)[[0, 2]]
-    angles, omegas = {0: ca.SX(0)}, {0: ca.SX(0)}
-    paths = {0: []}  # per joint frame: its origin as [(frame whose angle rotates r, r), ...]
+    angles, omegas, paths = _chain(model, q, v)
     M, bias = ca.SX.zeros(n, n), ca.SX.zeros(n)
     for i in range(1, model.njoints):
-        parent, placement, inertia = model.parents[i], model.jointPlacements[i], model.inertias[i]
-        index = model.joints[i].idx_q
-        sign = _axis_sign(model.joints[i])
-        angles[i] = angles[parent] + _y_angle(placement.rotation) + sign * q[index]
-        omegas[i] = omegas[parent] + sign * v[index]
-        paths[i] = paths[parent] + [(parent, np.asarray(placement.translation, dtype=float)[[0, 2]])]
+        inertia = model.inertias[i]
         terms = paths[i] + [(i, np.asarray(inertia.lever, dtype=float)[[0, 2]])]
         com = sum((_rotate(angles[k], r) for k, r in terms), ca.SX.zeros(2))
         centripetal = sum((_rotate(angles[k], r) * omegas[k] ** 2 for k, r in terms), ca.SX.zeros(2))
@@ -99,26 +108,55 @@ def forward_dynamics(model: pin.Model) -> ca.Function:
     return ca.Function("aba", [q, v, tau], [ca.solve(M, tau - bias)], ["q", "v", "tau"], ["a"])
 
 
-def euler_step(model: pin.Model, data: pin.Data, dt: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Semi-implicit Euler x+ = (q + dt v+, v+), v+ = v + dt a(q, v, u), with a from pinocchio.aba."""
+def euler_step(model: pin.Model, data: pin.Data, dt: float, x: np.ndarray, u: np.ndarray,
+               pushing: np.ndarray | None = None) -> np.ndarray:
+    """Semi-implicit Euler x+ = (q + dt v+, v+), v+ = v + dt a(q, v, u + pushing), with a from
+    pinocchio.aba (``pushing``: a push's generalised forces, J' f)."""
     n = model.nq
-    v_next = x[n:] + dt * np.atleast_1d(pin.aba(model, data, x[:n], x[n:], u))
+    tau = u if pushing is None else u + pushing
+    v_next = x[n:] + dt * np.atleast_1d(pin.aba(model, data, x[:n], x[n:], tau))
     return np.concatenate((x[:n] + dt * v_next, v_next))
 
 
-def defect_function(model: pin.Model, dt: float) -> ca.Function:
+def _site_point(model: pin.Model, frame: pin.Frame, q: ca.SX) -> ca.SX:
+    """The (x, z) of a frame's origin (a push site) on the planar chain."""
+    angles, _, paths = _chain(model, q, ca.SX.zeros(model.nv))
+    offset = np.asarray(frame.placement.translation, dtype=float)[[0, 2]]
+    terms = paths[frame.parentJoint] + [(frame.parentJoint, offset)]
+    return sum((_rotate(angles[k], r) for k, r in terms), ca.SX.zeros(2))
+
+
+def defect_function(model: pin.Model, dt: float, site: pin.Frame | None = None) -> ca.Function:
     """The step's defect in inverse-dynamics form, zero iff x+ = euler_step(x, u):
 
-        d = (q+ - q - dt v+,  M(q)(v+ - v) - dt (u - b(q, v))),
+        d = (q+ - q - dt v+,  M(q)(v+ - v) - dt (u + J(q)' f - b(q, v))),
 
     the second block M(q) times the explicit defect v+ - v - dt a (M is positive definite). No M^-1:
-    a much smaller expression than the explicit step, so cheaper exact Hessians."""
+    a much smaller expression than the explicit step, so cheaper exact Hessians. f (fx, fz): the
+    world force of a push that lasts at the ``site`` frame's origin, J = dp/dq of that point (by
+    CasADi's differentiation of p(q)); without a site the defect takes no f."""
     n = model.nq
     x, u, x_next = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("x_next", 2 * n)
     M, bias = _mass_and_bias(model, x[:n], x[n:])
     q_defect = x_next[:n] - x[:n] - dt * x_next[n:]
-    v_defect = M @ (x_next[n:] - x[n:]) - dt * (u - bias)
-    return ca.Function("defect", [x, u, x_next], [ca.vertcat(q_defect, v_defect)])
+    if site is None:
+        v_defect = M @ (x_next[n:] - x[n:]) - dt * (u - bias)
+        return ca.Function("defect", [x, u, x_next], [ca.vertcat(q_defect, v_defect)])
+    force = ca.SX.sym("f", 2)
+    pushing = ca.jacobian(_site_point(model, site, x[:n]), x[:n]).T @ force
+    v_defect = M @ (x_next[n:] - x[n:]) - dt * (u + pushing - bias)
+    return ca.Function("defect", [x, u, x_next, force], [ca.vertcat(q_defect, v_defect)])
+
+
+def plan_forces(problem: BalanceProblem) -> np.ndarray | None:
+    """The push's world forces (fx, fz) at the plan's knots (N, 2), or None for an impulse."""
+    push = problem.push_force
+    if push is None:
+        return None
+    forces = np.zeros((problem.horizon, 2))
+    acting = push.forces[problem.coast: problem.coast + problem.horizon, [0, 2]]
+    forces[: len(acting)] = acting
+    return forces
 
 
 def aba_error(model: pin.Model, rng: np.random.Generator, samples: int = 20) -> float:
@@ -154,9 +192,10 @@ def bound_violation(problem: BalanceProblem, xs: np.ndarray, us: np.ndarray) -> 
 
 def max_defect(problem: BalanceProblem, xs: np.ndarray, us: np.ndarray) -> float:
     """max_i |x_{i+1} - f(x_i, u_i)| and |x_0 - problem.x0|, f the Euler step of pinocchio.aba."""
-    model = problem.body.model
+    model, push = problem.body.model, problem.push_force
     data = model.createData()
-    predicted = np.array([euler_step(model, data, problem.dt, x, u) for x, u in zip(xs[:-1], us)])
+    pushing = [None if push is None else push.torque(problem.coast + i, x[: model.nq]) for i, x in enumerate(xs[:-1])]
+    predicted = np.array([euler_step(model, data, problem.dt, x, u, f) for x, u, f in zip(xs[:-1], us, pushing)])
     return float(max(np.max(np.abs(xs[1:] - predicted)), np.max(np.abs(xs[0] - problem.x0))))
 
 
@@ -232,7 +271,13 @@ def solve_transcription(
     W = ca.MX.sym("w", 3 * n, N)  # column i: [u_i; x_{i+1}]
     U, X = W[:n, :], W[n:, :]
     X_prev = ca.horzcat(ca.DM(problem.x0), X[:, :-1])
-    defects = defect_function(body.model, problem.dt).map(N)(X_prev, U, X)
+    forces = plan_forces(problem)
+    if forces is None:
+        defects = defect_function(body.model, problem.dt).map(N)(X_prev, U, X)
+    else:
+        site = problem.push_force.site
+        defects = defect_function(body.model, problem.dt, site.model.frames[site.frame]).map(N)(
+            X_prev, U, X, ca.DM(forces.T))
     Q, R = ca.DM(problem.criterion.state_weights), ca.DM(problem.criterion.torque_weights)
     x_N = X[:, -1]
     cost = ca.sum2(Q.T @ X_prev**2) + ca.sum2(R.T @ U**2) + ca.bilin(ca.DM(problem.lqr.P), x_N, x_N)
