@@ -15,6 +15,7 @@ nav:
   - Replay: replay.md
   - The reproduction: reproduction.md
   - Thresholds: thresholds.md
+  - Pushes that last, land elsewhere, or tilt: pushes.md
   - Delay, noise and model error: sensing.md
   - The foot as a real support: contact.md
   - Humanoids: humanoids.md

@@ -18,6 +18,8 @@ The public API, imported on first use (``import pinbal`` stays fast)::
 - ``run_push``: solve (or not, ``"lqr"``), simulate the closed loop, summarise (``pinbal.study.one_push``);
 - ``Sensing``: the closed loop's delay, measurement noise and prediction, for ``run_push``
   (``pinbal.control.sensing``);
+- ``PushShape``: a push's duration, force profile, site and angle, for
+  ``BalanceSettings(push_shape=...)`` (``pinbal.push_shape``);
 - ``save_html`` and ``show``: a run's replay page, written to a file that plays offline or served
   on 127.0.0.1 (``pinbal.viz.display``);
 - ``lqr`` and ``simulate``: the modules of the LQR baseline (``lqr.upright_lqr``) and of the
@@ -36,6 +38,7 @@ _API = {  # name: the module that defines it
     "Report": "pinbal.control.optimize",
     "run_push": "pinbal.study.one_push",
     "Sensing": "pinbal.control.sensing",
+    "PushShape": "pinbal.push_shape",
     "save_html": "pinbal.viz.display",
     "show": "pinbal.viz.display",
 }

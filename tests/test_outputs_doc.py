@@ -28,6 +28,8 @@ RUNS = {  # name: the command line; each run writes --json NAME.json and --out N
     "contact_fails": ["lqr", "--body", "one_link", "--push", "20", "--support", "contact", "--friction", "0.05"],
     "sensed": ["solve", "--body", "one_link", "--push", "2.5", "--delay", "50", "--predict", "--noise", "0.001,0.01",
                "--model-error", "mass=1.1"],  # the loop's keys
+    "pushed": ["lqr", "--body", "one_link", "--push", "2.5", "--duration", "0.1", "--site", "body@0.8",
+               "--angle", "10"],  # the push's shape
 }
 
 
@@ -157,10 +159,12 @@ def test_the_summary_lists_every_key_of_solve_and_lqr(written):
 def test_the_trajectory_file_lists_every_key(written):
     out, _, _ = written
     documented = table("`trajectory.npz`", "Read it with")
-    for name in RUNS:  # "loop" only with the loop's options
-        assert npz_keys(out / name / "trajectory.npz") == documented - ({"loop"} if name != "sensed" else set()), name
+    optional = {"loop": "sensed", "push_shape": "pushed"}  # only with the loop's options, the push's shape
+    for name in RUNS:
+        expected = documented - {key for key, run in optional.items() if run != name}
+        assert npz_keys(out / name / "trajectory.npz") == expected, name
     for path in (out / "rep" / "cache").rglob("*_*.npz"):  # <push>_<controller>.npz: without K
-        assert npz_keys(path) == documented - {"K", "loop"}, path
+        assert npz_keys(path) == documented - {"K", *optional}, path
     with np.load(out / "solve" / "trajectory.npz") as data:
         units = set(json.loads(str(data["units"])))
     assert units == set(paragraph_names("`trajectory.npz`", "The `units` object")) - {"units"}

@@ -60,6 +60,7 @@ class Trajectory:
 
 
 LOOP_KEYS = ("delay", "noise", "noise_seed", "predict", "true_body")
+SHAPE_KEYS = ("push_duration", "push_profile", "push_site", "push_angle")
 
 
 def write_trajectory(path: Path, sim: Simulation, summary: dict, gains: np.ndarray | None = None) -> None:
@@ -75,6 +76,8 @@ def write_trajectory(path: Path, sim: Simulation, summary: dict, gains: np.ndarr
     loop = {key: summary[key] for key in LOOP_KEYS if key in summary}
     if loop:  # the closed loop's sensing and simulated body (pinbal.control.sensing, pinbal.model.model_error)
         arrays["loop"] = json.dumps(loop)
+    if "push_duration" in summary:  # a push other than the paper's impulse (pinbal.push_shape)
+        arrays["push_shape"] = json.dumps({key: summary.get(key) for key in SHAPE_KEYS})
     if gains is not None:
         arrays["K"] = gains
     with open(path, "wb") as stream:
