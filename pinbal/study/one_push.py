@@ -52,6 +52,25 @@ def run_push(
     ddp's plan is the delay-aware one, ``settings.plan_delay``); ``true_body``: the body the
     simulation runs on, when it is not ``body`` (``pinbal.model.model_error``)."""
     started = time.perf_counter()
+    problem, law, gains, details = _controller(body, push, controller, settings, report, jobs, sensing)
+    return _closed_loop(problem, controller, law, gains, details, sensing, true_body, started)
+
+
+def run_trials(
+    body: Body, push: float, controller: str, settings: BalanceSettings, sensing: Sensing, trials: int,
+    report: Report = SILENT, jobs: int = 1, true_body: Body | None = None,
+) -> list[Summary]:
+    """``run_push``'s summaries of ``trials`` closed loops of one controller (one plan), behind
+    ``sensing`` with the noise seeds ``sensing.seed``, ``sensing.seed`` + 1, ...."""
+    started = time.perf_counter()
+    problem, law, gains, details = _controller(body, push, controller, settings, report, jobs, sensing)
+    return [_closed_loop(problem, controller, law, gains, details, replace(sensing, seed=sensing.seed + trial),
+                         true_body, started).summary for trial in range(trials)]
+
+
+def _controller(body: Body, push: float, controller: str, settings: BalanceSettings, report: Report, jobs: int,
+                sensing: Sensing):
+    """(the push's problem, the law, its gains, the summary's details) of ``run_push``."""
     check_push(push)
     problem = BalanceProblem(body, push, settings)  # the push's own: its cost and horizon summarise the loop
     coast = sensing.delay_steps(problem.dt) if sensing.predict else 0
@@ -71,14 +90,19 @@ def run_push(
         law, details = linear_controller(problem.lqr.gain), {"iterations": 0}
     else:
         raise InputError(f"controller must be one of {CONTROLLERS}")
-    loop = ClosedLoop(problem, law, sensing, true_body)
-    sim = loop.simulate()
-    if not sensing.ideal:
-        details.update(sensing.as_dict())
-    if true_body is not None:
-        details["true_body"] = true_body.name
     if settings.push_shape != IMPULSE:
         details.update(settings.push_shape.as_dict())
+    return problem, law, gains, details
+
+
+def _closed_loop(problem: BalanceProblem, controller: str, law: Controller, gains, details: dict, sensing: Sensing,
+                 true_body: Body | None, started: float) -> Run:
+    """The law's closed loop behind ``sensing`` on ``true_body``, summarised (``run_push``)."""
+    loop = ClosedLoop(problem, law, sensing, true_body)
+    sim = loop.simulate()
+    details = dict(details, **({} if sensing.ideal else sensing.as_dict()))
+    if true_body is not None:
+        details["true_body"] = true_body.name
     seconds = time.perf_counter() - started
     summary = summarise(problem, controller, sim, loop.without_stops(sim), **details, seconds=seconds)
     return Run(problem, controller, sim, np.asarray(gains), summary)

@@ -33,10 +33,13 @@ from pinbal.study.push_options import push_options, resolve_push
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, allow_dash=True, path_type=Path),
               help="Write the bracket and every probe's summary as JSON to this file ('-': standard output).")
 @click.option("--quiet", is_flag=True, help="No line per probe.")
+@click.option("--trials", type=click.IntRange(min=1), default=1, show_default=True,
+              help="With --noise: closed loops per probe, the noise seeds --seed, --seed + 1, ...; a push "
+                   "balances when 95 % of them do (each probe's share with its Wilson interval).")
 @push_options
 @loop_options
 def threshold(body_name, foot_scale, direction, controller, tolerance, largest, support, jobs, json_path, quiet,
-              duration, profile, site, angle, **loop):
+              trials, duration, profile, site, angle, **loop):
     """The largest push a controller balances, bracketed and bisected.
 
     Probes the grid pushes (2.5 N s apart) in --direction until the first one falls, then halves
@@ -56,6 +59,7 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
       pinbal threshold --body four_link --foot-scale 0.5 --json four_half.json
       pinbal threshold --body one_link --delay 100 --predict  # the delay-aware optimum and its bound
       pinbal threshold --body two_link --duration 0.3 --profile half-sine --site torso@0.8
+      pinbal threshold --body two_link --controller lqr --noise 0.002,0.02 --trials 20
     """
     from pinbal.files import write_json
     from pinbal.model.body import load_body
@@ -67,14 +71,8 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
         body = load_body(body_name, foot_scale)
         settings = BalanceSettings(support=support, push_shape=resolve_push(body, duration, profile, site, angle))
         sensing, true_body = resolve_loop(body, settings, **loop)
-
-        def told(summary):
-            if not quiet:
-                verdict = "FALLS" if summary.falls else "balances"
-                click.echo(f"  {summary.push:+.3f} N s: {verdict}", err=True)
-
-        found = find_threshold(body, controller, sign, settings, tolerance, largest, told, jobs=jobs,
-                               sensing=sensing, true_body=true_body)
+        found = find_threshold(body, controller, sign, settings, tolerance, largest, jobs=jobs, sensing=sensing,
+                               true_body=true_body, trials=trials, **_reporters(quiet, trials))
         bound = _one_joint_bounds(body, sign, settings, sensing) if true_body is None else None
     except (PinbalError, SolverError) as error:
         click.echo(f"pinbal: error: {error}", err=True)
@@ -91,6 +89,23 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
         click.echo(json.dumps(result, indent=2))
     elif json_path is not None:
         write_json(json_path, result)
+
+
+def _reporters(quiet: bool, trials: int) -> dict:
+    """find_threshold's on_probe (one trial) or on_rate (several): a line per probe on stderr."""
+    if quiet:
+        return {}
+    if trials == 1:
+        return {"on_probe": lambda summary: click.echo(
+            f"  {summary.push:+.3f} N s: {'FALLS' if summary.falls else 'balances'}", err=True)}
+    return {"on_rate": lambda rate: click.echo(
+        f"  {rate.push:+.3f} N s: {'balances' if rate.balances else 'FALLS'} ({_rate(rate)})", err=True)}
+
+
+def _rate(rate) -> str:
+    """'19 of 20 trials balance, Wilson 95 %: 0.76-0.99'."""
+    low, high = rate.interval
+    return f"{rate.balanced} of {rate.trials} trials balance, Wilson 95 %: {low:.2f}-{high:.2f}"
 
 
 def _one_joint_bounds(body, sign: int, settings: BalanceSettings, sensing) -> list[float] | None:
@@ -110,7 +125,9 @@ def _line(name: str, foot_scale: float, found, bound: list[float] | None) -> str
     where = f"{name} ({found.controller}), {'forward' if found.direction > 0 else 'backward'}, foot x{foot_scale:g}"
     balanced = "balances no probed push" if found.balanced is None else f"balances up to {found.balanced:+.3f} N s"
     falls = "no probed push falls" if found.falls is None else f"falls at {found.falls:+.3f} N s"
-    line = f"{where}: {balanced}, {falls} ({len(found.probes)} probes)"
+    at = found.rate_at(found.balanced)
+    probes = f"{len(found.rates)} probes of {found.rates[0].trials} trials" if found.rates else f"{len(found.probes)} probes"
+    line = f"{where}: {balanced}{'' if at is None else f' ({_rate(at)})'}, {falls} ({probes})"
     if bound is None:
         return line
     full, held = bound
