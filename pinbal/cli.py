@@ -209,6 +209,8 @@ LAZY_COMMANDS = {  # name: (module, command, its line in ``pinbal --help``)
     "replay": ("pinbal.viz.command", "replay", "Replay a saved trajectory in meshcat, with a stroboscopic view."),
     "threshold": ("pinbal.study.threshold_command", "threshold",
                   "The largest push a controller balances, bracketed and bisected."),
+    "sweep": ("pinbal.study.sweep_command", "sweep",
+              "Thresholds against one parameter: push duration, delay, noise, site, angle, mass, foot."),
 }
 
 
