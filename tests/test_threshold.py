@@ -129,7 +129,7 @@ def rectangle_cases():
                 yield pytest.param(foot, duration, controller, marks=[pytest.mark.slow] if slow else [])
 
 
-@pytest.mark.parametrize("foot, duration, controller", rectangle_cases())
+@pytest.mark.parametrize("foot, duration, controller", list(rectangle_cases()))
 def test_the_one_link_threshold_of_a_rectangle_push_sits_below_its_bound(foot, duration, controller):
     """No controller passes the bound; the known-push optimum comes within 1 % below it."""
     body, shape = load_body("one_link", foot), PushShape(duration=duration)

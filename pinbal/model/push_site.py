@@ -12,7 +12,8 @@ and origins o_j,
 
     d^2 p / dq_j dq_k = w_j x (w_k x (p - o_k)),
 
-so dQ/dq [j, k] = f . w_min(j,k) x (w_max(j,k) x (p - o_max(j,k))), and 0 off the path.
+so dQ/dq [j, k] = f . w_j x (w_k x r_k) = (f . w_k)(w_j . r_k) - (f . r_k)(w_j . w_k), r_k = p - o_k,
+for j <= k (symmetric), and 0 off the path.
 """
 from __future__ import annotations
 
@@ -59,6 +60,7 @@ class Site:
         self.data = self.model.createData()
         joint = self.model.frames[self.frame].parentJoint
         self.path = [j for j in self.model.supports[joint] if j > 0]  # the joints that move p, root first
+        self.columns = [self.model.joints[j].idx_v for j in self.path]
         self.n = body.nq
 
     def _kinematics(self, q: np.ndarray) -> np.ndarray:
@@ -81,14 +83,13 @@ class Site:
 
     def torque_jacobian(self, q: np.ndarray, force: np.ndarray) -> np.ndarray:
         """dQ/dq (n, n) of Q = J(q)^T f at fixed f (module docstring)."""
-        axes = self._kinematics(q)[3:]  # column j: the world axis w_j of joint j on the path, else 0
+        axes = self._kinematics(q)[3:, self.columns]  # w_k of the path's joints, world
         p = self.data.oMf[self.frame].translation
+        levers = p[:, None] - np.array([self.data.oMi[k].translation for k in self.path]).T  # r_k
+        terms = (axes.T @ levers) * (force @ axes)[None] - (axes.T @ axes) * (force @ levers)[None]  # [j, k]
+        upper = np.triu(terms)
         derivative = np.zeros((self.n, self.n))
-        for a, j in enumerate(self.path):
-            for k in self.path[a:]:
-                cj, ck = self.model.joints[j].idx_v, self.model.joints[k].idx_v
-                lever = p - self.data.oMi[k].translation
-                derivative[cj, ck] = derivative[ck, cj] = force @ np.cross(axes[:, cj], np.cross(axes[:, ck], lever))
+        derivative[np.ix_(self.columns, self.columns)] = upper + np.triu(upper, 1).T
         return derivative
 
 
