@@ -55,7 +55,8 @@ def test_the_one_link_threshold_sits_just_below_its_exact_bound(foot, controller
     assert found.balanced <= bound * (1 + FALL_RULE_SLACK)  # no controller beats the physics
     assert found.balanced >= bound * (1 - BELOW_BOUND)
     pushes = [probe.push for probe in found.probes]
-    assert pushes[:3] == [2.5, 5.0, 7.5] and len(set(pushes)) == len(pushes)
+    assert pushes[:3] == [2.5, 5.0, 7.5]
+    assert len(set(pushes)) >= len(pushes) - (1 if controller == "ddp" else 0)  # ddp: the fall again, from near
     assert all(probe.falls is (probe.push >= found.falls) for probe in found.probes)
 
 
@@ -153,3 +154,23 @@ def test_the_optimum_leans_into_a_known_half_sine_up_to_the_full_braking_bound()
     found = find_threshold(body, "ddp", 1, BalanceSettings(push_shape=shape), tolerance=0.05)
     assert one_joint_bound(body, 1, shape=shape, braking="hold") < found.balanced
     assert found.balanced == pytest.approx(one_joint_bound(body, 1, shape=shape), rel=BELOW_BOUND)
+
+
+def test_a_fall_found_from_a_far_plan_is_probed_again_from_the_nearest_one(monkeypatch):
+    """The search against a stand-in for run_push whose push balances up to 10.3 N s, but only
+    climbing from a plan less than 1 N s below it (a strategy's basin narrowing near the limit):
+    the grid's 12.5 falls from 10 and so does 10.625 from 10, yet the threshold is found at 10.3."""
+    import types
+
+    import pinbal.study.threshold as threshold
+
+    def stand_in(body, push, controller, settings, report, jobs, sensing, true_body, start):
+        below = 0.0 if start is None else start[0]
+        falls = push > 10.3 or (push > 7.5 and push - below > 1.0)
+        summary = types.SimpleNamespace(push=push, falls=falls)
+        return types.SimpleNamespace(summary=summary, plan=types.SimpleNamespace(solution=f"plan {push}"))
+
+    monkeypatch.setattr(threshold, "run_push", stand_in)
+    found = threshold.find_threshold(load_body("one_link"), "ddp", 1, tolerance=0.05, largest=20.0)
+    assert 10.25 <= found.balanced <= 10.3 < found.falls <= found.balanced + 0.05
+    assert found.plan == f"plan {found.balanced}"

@@ -350,9 +350,10 @@ def beyond_limit(
     return name, best, solves + 1
 
 
-def ladder(push: float, step: float = DEFAULT.grid_step) -> list[float]:
-    """Pushes step, 2 step, ... below |push| (with its sign), then push itself."""
-    rungs = [float(np.sign(push) * step * i) for i in range(1, int(abs(push) / step + 1e-9) + 1)]
+def ladder(push: float, step: float = DEFAULT.grid_step, start: float = 0.0) -> list[float]:
+    """Pushes start + step, start + 2 step, ... below |push| (with its sign), then push itself."""
+    sign, above = np.sign(push), abs(start)
+    rungs = [float(sign * (above + step * i)) for i in range(1, int((abs(push) - above) / step + 1e-9) + 1)]
     if not rungs or abs(rungs[-1] - push) > 1e-9:
         rungs.append(float(push))
     return rungs
@@ -380,7 +381,7 @@ def _verdict(rung: float, solution: Solution, seed: str, count: int, ranked: tup
 
 def ladder_solutions(
     body: Body, rungs: list[float], settings: BalanceSettings = DEFAULT, report: Report = SILENT,
-    pool: SolvePool | None = None, polished: set[float] | None = None,
+    pool: SolvePool | None = None, polished: set[float] | None = None, start: tuple[float, Solution] | None = None,
 ) -> Iterator[tuple[float, BalanceProblem, Solution, str, int]]:
     """Climb the ladder ``rungs`` (pushes of one sign, increasing in size) and yield every
     accepted rung as (push, problem, solution, seed, solves) -- the DDP solves of that rung,
@@ -397,8 +398,11 @@ def ladder_solutions(
     reuses its screens and refines that do not depend on the neighbour (``best_of``'s memo: the
     same plans, fewer solves). ``report.line`` gets a line as each rung starts and ends;
     ``report.status`` a status line at every DDP iteration (rewritten in place by ``pinbal
-    solve``); ``pool`` shares the rungs' screens and refines (``pinbal.control.solve_pool``: the same plans)."""
+    solve``); ``pool`` shares the rungs' screens and refines (``pinbal.control.solve_pool``: the same plans).
+    ``start``: (push, plan) of a balanced push below the first rung, the first rung's neighbour."""
     previous, previous_push, previous_falls, solves = None, 0.0, False, 0
+    if start is not None:
+        previous_push, previous = start
     pending = list(rungs)
     halvings, limit_passed, grid, memos = 0, False, set(rungs), {}  # memos: best_of's, by push
     started, done = time.perf_counter(), 0
@@ -439,15 +443,18 @@ def ladder_solutions(
 
 def solve_push(
     body: Body, push: float, settings: BalanceSettings = DEFAULT, report: Report = SILENT, jobs: int = 1,
+    start: tuple[float, Solution] | None = None,
 ) -> Optimum:
     """The cheapest balance found for ``push`` by the ladder of warm-started DDP solves
     (``ladder_solutions`` over ``ladder(push, settings.grid_step)``; the last rung is ``push``;
     ``report`` gets its lines and live status), on ``jobs`` processes (``pinbal.control.solve_pool``:
     the same plan as on one). Only the last rung's plan is polished (``shift_polish``): the rungs below
     it pass on their unpolished plans anyway, so the plan is the one of a ladder that polishes
-    every rung (``pinbal.study.library``'s, whose every rung is a library trajectory)."""
-    rungs = ladder(push, settings.grid_step)
+    every rung (``pinbal.study.library``'s, whose every rung is a library trajectory). ``start``:
+    (push, plan) of a balanced push of the same sign and settings, smaller: the ladder climbs from
+    it instead of from zero (``pinbal.study.threshold``'s probes)."""
+    rungs = ladder(push, settings.grid_step, 0.0 if start is None else start[0])
     with solve_pool(body, jobs) as pool:
-        accepted = list(ladder_solutions(body, rungs, settings, report, pool, polished={rungs[-1]}))
+        accepted = list(ladder_solutions(body, rungs, settings, report, pool, polished={rungs[-1]}, start=start))
     _rung, problem, solution, seed, _solves = accepted[-1]
     return Optimum(problem=problem, solution=solution, seed=seed, solves=sum(rung[4] for rung in accepted))

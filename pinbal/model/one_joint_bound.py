@@ -36,8 +36,8 @@ import pinocchio as pin
 from pinbal.errors import InputError
 from pinbal.model.body import Body
 from pinbal.model.perturbation import push_velocity
-from pinbal.push_shape import IMPULSE, PushShape
 from pinbal.model.push_site import Site
+from pinbal.push_shape import IMPULSE, PushShape
 from pinbal.settings import TIME_STEP
 
 BISECTIONS = 60  # halvings of the bracket [0, 2 MAX]: to the last bits of a double

@@ -24,8 +24,8 @@ import pinocchio as pin
 
 from pinbal.errors import InputError
 from pinbal.model.body import Body
-from pinbal.push_shape import IMPULSE, PushShape
 from pinbal.model.push_site import Site
+from pinbal.push_shape import IMPULSE, PushShape
 
 MAX_PUSH = 200.0  # N s; ten times the largest push of the paper
 

@@ -12,8 +12,8 @@ import numpy as np
 
 from pinbal.model.body import Body
 from pinbal.model.perturbation import check_push
-from pinbal.push_shape import PushShape
 from pinbal.model.push_site import Site
+from pinbal.push_shape import PushShape
 
 
 class PushForce:

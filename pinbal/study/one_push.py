@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pinbal.control.optimize import SILENT, Report, solve_push
+from pinbal.control.optimize import SILENT, Optimum, Report, solve_push
 from pinbal.control.problem import BalanceProblem
 from pinbal.control.sensing import IDEAL, Sensing, sensed
 from pinbal.control.simulate import Controller, Simulation, feedback_controller, linear_controller, simulate
@@ -25,6 +25,7 @@ from pinbal.model.push_force import PushForce
 from pinbal.push_shape import IMPULSE
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import violation
+from pinbal.solvers.boxddp import Solution
 from pinbal.study.summary import Summary, summarise
 from pinbal.study.trajectory_file import write_trajectory
 
@@ -40,42 +41,46 @@ class Run:
     simulation: Simulation
     gains: np.ndarray  # (N, n, 2n) feedback gains used
     summary: Summary
+    plan: Optimum | None = None  # ddp's: the plan the law follows
 
 
 def run_push(
     body: Body, push: float, controller: str = "ddp", settings: BalanceSettings = DEFAULT,
     report: Report = SILENT, jobs: int = 1, sensing: Sensing = IDEAL, true_body: Body | None = None,
+    start: tuple[float, Solution] | None = None,
 ) -> Run:
     """Solve (ddp, on ``jobs`` processes) or not (lqr), then simulate the controller on the
     nonlinear model; ``report`` gets the solve's lines and live status (``pinbal.control.optimize.Report``).
     ``sensing``: the loop's delay and noise (``pinbal.control.sensing``; with ``predict`` and a delay,
     ddp's plan is the delay-aware one, ``settings.plan_delay``); ``true_body``: the body the
-    simulation runs on, when it is not ``body`` (``pinbal.model.model_error``)."""
+    simulation runs on, when it is not ``body`` (``pinbal.model.model_error``); ``start``: ddp's
+    ladder climbs from this balanced (push, plan) of the same settings (``solve_push``)."""
     started = time.perf_counter()
-    problem, law, gains, details = _controller(body, push, controller, settings, report, jobs, sensing)
-    return _closed_loop(problem, controller, law, gains, details, sensing, true_body, started)
+    problem, law, gains, details, plan = _controller(body, push, controller, settings, report, jobs, sensing, start)
+    return replace(_closed_loop(problem, controller, law, gains, details, sensing, true_body, started), plan=plan)
 
 
 def run_trials(
     body: Body, push: float, controller: str, settings: BalanceSettings, sensing: Sensing, trials: int,
     report: Report = SILENT, jobs: int = 1, true_body: Body | None = None,
-) -> list[Summary]:
+    start: tuple[float, Solution] | None = None,
+) -> tuple[list[Summary], Optimum | None]:
     """``run_push``'s summaries of ``trials`` closed loops of one controller (one plan), behind
-    ``sensing`` with the noise seeds ``sensing.seed``, ``sensing.seed`` + 1, ...."""
+    ``sensing`` with the noise seeds ``sensing.seed``, ``sensing.seed`` + 1, ..., and ddp's plan."""
     started = time.perf_counter()
-    problem, law, gains, details = _controller(body, push, controller, settings, report, jobs, sensing)
+    problem, law, gains, details, plan = _controller(body, push, controller, settings, report, jobs, sensing, start)
     return [_closed_loop(problem, controller, law, gains, details, replace(sensing, seed=sensing.seed + trial),
-                         true_body, started).summary for trial in range(trials)]
+                         true_body, started).summary for trial in range(trials)], plan
 
 
 def _controller(body: Body, push: float, controller: str, settings: BalanceSettings, report: Report, jobs: int,
-                sensing: Sensing):
-    """(the push's problem, the law, its gains, the summary's details) of ``run_push``."""
+                sensing: Sensing, start: tuple[float, Solution] | None):
+    """(the push's problem, the law, its gains, the summary's details, ddp's plan) of ``run_push``."""
     check_push(push)
     problem = BalanceProblem(body, push, settings)  # the push's own: its cost and horizon summarise the loop
     coast = sensing.delay_steps(problem.dt) if sensing.predict else 0
     if controller == "ddp":
-        optimum = solve_push(body, push, replace(settings, plan_delay=coast * problem.dt), report, jobs)
+        optimum = solve_push(body, push, replace(settings, plan_delay=coast * problem.dt), report, jobs, start)
         plan, solution = optimum.problem, optimum.solution
         gains = np.concatenate((np.zeros((coast, *solution.K.shape[1:])), solution.K))
         law = shifted(feedback_controller(solution.xs, solution.us, solution.K), coast)
@@ -87,12 +92,12 @@ def _controller(body: Body, push: float, controller: str, settings: BalanceSetti
             details["plan_contact_violation"] = plan.contact.violation(solution.xs, solution.us)
     elif controller == "lqr":
         gains = np.broadcast_to(-problem.lqr.gain, (problem.horizon, body.nq, 2 * body.nq))
-        law, details = linear_controller(problem.lqr.gain), {"iterations": 0}
+        law, details, optimum = linear_controller(problem.lqr.gain), {"iterations": 0}, None
     else:
         raise InputError(f"controller must be one of {CONTROLLERS}")
     if settings.push_shape != IMPULSE:
         details.update(settings.push_shape.as_dict())
-    return problem, law, gains, details
+    return problem, law, gains, details, optimum
 
 
 def _closed_loop(problem: BalanceProblem, controller: str, law: Controller, gains, details: dict, sensing: Sensing,

@@ -30,8 +30,8 @@ def push_options(command):
 
 def resolve_push(body, duration: float, profile: str, site: str | None, angle: float):
     """The PushShape of the options, its site checked against the body before any work is done."""
-    from pinbal.push_shape import PushShape
     from pinbal.model.push_site import Site
+    from pinbal.push_shape import PushShape
 
     shape = PushShape(duration=duration, profile=profile, site=site, angle=angle)
     if site is not None:
