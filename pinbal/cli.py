@@ -210,7 +210,7 @@ LAZY_COMMANDS = {  # name: (module, command, its line in ``pinbal --help``)
     "threshold": ("pinbal.study.threshold_command", "threshold",
                   "The largest push a controller balances, bracketed and bisected."),
     "sweep": ("pinbal.study.sweep_command", "sweep",
-              "Thresholds against one parameter: push duration, delay, noise, site, angle, mass, foot."),
+              "Thresholds swept over one parameter, with their figure."),
 }
 
 

@@ -171,8 +171,8 @@ def write_results(out: Path, sweep: Sweep, rows: list[dict]) -> None:
 
 
 def draw(out: Path, sweep: Sweep, rows: list[dict]) -> Path:
-    """OUT/sweep.png: |threshold| against the parameter, a line per controller and direction, the
-    one-joint bound dashed where it is known."""
+    """OUT/sweep.png: |threshold| against the parameter (0 where no probed push balances), a line
+    per controller and direction (the delay-aware ones dashed), the one-joint bound where known."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -183,7 +183,8 @@ def draw(out: Path, sweep: Sweep, rows: list[dict]) -> Path:
         for direction in sweep.directions:
             mine = [r for r in rows if r["controller"] == controller and r["direction"] == direction]
             label = controller + ("" if len(sweep.directions) == 1 else f", {'forward' if direction > 0 else 'backward'}")
-            axes.plot([r["value"] for r in mine], [abs(r["balanced"] or 0.0) for r in mine], "o-", label=label)
+            style = "s--" if controller.endswith("-aware") else "o-"  # the delay-aware variants dashed
+            axes.plot([r["value"] for r in mine], [abs(r["balanced"] or 0.0) for r in mine], style, label=label)
     for direction in sweep.directions:
         bound = [r for r in rows if r["bound"] is not None and r["direction"] == direction
                  and r["controller"] == sweep.controllers[0]]

@@ -94,6 +94,6 @@ def sweep(body_name, foot_scale, parameter, values, controllers, direction, prof
     for row in rows:
         side = "forward" if row["direction"] > 0 else "backward"
         bound = "" if row["bound"] is None else f" (bound {row['bound']:.3f})"
-        found = "none" if row["balanced"] is None else f"{row['balanced']:+.3f}"
-        click.echo(f"{parameter} {row['value']:g} {row['controller']} {side}: balances up to {found} N s{bound}")
+        found = "balances no probed push" if row["balanced"] is None else f"balances up to {row['balanced']:+.3f} N s"
+        click.echo(f"{parameter} {row['value']:g} {row['controller']} {side}: {found}{bound}")
     click.echo(f"written to {out}" + ("" if figure is None else f" (figure {figure.name})"))
