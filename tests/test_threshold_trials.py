@@ -28,7 +28,8 @@ def test_the_wilson_interval_is_the_score_interval_s_formula(balanced, trials):
 
 def test_the_trials_are_run_push_s_loops_of_consecutive_seeds():
     body = load_body("two_link")
-    trials = run_trials(body, 16.9, "lqr", DEFAULT, NOISY, 4)
+    trials, plan = run_trials(body, 16.9, "lqr", DEFAULT, NOISY, 4)
+    assert plan is None  # the LQR has no plan
     for k, summary in enumerate(trials):
         alone = run_push(body, 16.9, "lqr", sensing=Sensing(noise=NOISY.noise, seed=NOISY.seed + k)).summary
         assert (summary.noise_seed, summary.cost, summary.falls) == (alone.noise_seed, alone.cost, alone.falls)

@@ -50,7 +50,7 @@ def _numbers(text: str) -> tuple[float, ...]:
 @click.option("--no-figure", is_flag=True, help="Skip sweep.png.")
 def sweep(body_name, foot_scale, parameter, values, controllers, direction, profile, site_link, support, tolerance,
           largest, trials, seed, out_dir, jobs, engine, address, no_figure):
-    """Thresholds against one parameter, a line per controller and direction.
+    """Thresholds swept over one parameter, with their figure.
 
     For every value, controller and direction, pinbal threshold's bracket (grid, then bisection to
     --tolerance), each a task on the engine, cached in OUT/cache as it ends: a rerun reuses them.
