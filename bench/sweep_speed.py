@@ -27,7 +27,7 @@ def main() -> None:
     subprocess.run([sys.executable, "-m", "pinbal.cli", "sweep", "--body", "two_link", "--param", "delay",
                     "--values", "0,40,80,120,160,200", "--controllers", "ddp,ddp-aware,lqr", "--direction", "both",
                     "--out", str(args.out), "--jobs", str(args.jobs), "--no-figure"], check=True,
-                   stderr=subprocess.DEVNULL)
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - began
     rows = json.loads((args.out / "sweep.json").read_text())["rows"]
     print(f"{len(rows)} thresholds in {wall:.0f} s on {args.jobs} workers")
