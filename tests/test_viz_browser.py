@@ -126,6 +126,7 @@ def test_strobe_page_shows_faint_early_copies_and_an_opaque_last_one(tmp_path):
     assert faint >= ENOUGH_PIXELS["leg"] and full >= ENOUGH_PIXELS["leg"], (faint, full)
 
 
+@pytest.mark.slow  # a minute of chromium: in CI's slow run
 def test_static_page_shows_a_title_a_moving_time_readout_a_legend_and_labels(tmp_path):
     page = tmp_path / "four_link.html"
     assert run_replay(write_result(tmp_path / "r", "four_link", 12.5), "--html", page, "--strobe", 1.0).exit_code == 0
@@ -183,6 +184,7 @@ def test_the_scrubber_pauses_the_replay_at_the_chosen_time(tmp_path):
     assert re.search(r'id="pinbal-play"[^>]*>play<', dom)  # the button now offers to play
 
 
+@pytest.mark.slow  # a minute of chromium: in CI's slow run
 def test_the_page_uses_its_width(tmp_path):
     """A two-link 4 s replay with its strobe every 0.25 s (17 copies) at 1280 x 720: the scene's links
     are drawn across the page, in each third of its width above and below its middle (under the
@@ -216,6 +218,7 @@ def run_in_memory():
     return pinbal.run_push(pinbal.load_body("two_link"), 15.0, "lqr")
 
 
+@pytest.mark.slow  # a minute of chromium: in CI's slow run
 def test_save_html_of_a_run_in_memory_draws_its_title_clock_and_body(run_in_memory, tmp_path):
     import pinbal
 
