@@ -400,9 +400,7 @@ def ladder_solutions(
     ``report.status`` a status line at every DDP iteration (rewritten in place by ``pinbal
     solve``); ``pool`` shares the rungs' screens and refines (``pinbal.control.solve_pool``: the same plans).
     ``start``: (push, plan) of a balanced push below the first rung, the first rung's neighbour."""
-    previous, previous_push, previous_falls, solves = None, 0.0, False, 0
-    if start is not None:
-        previous_push, previous = start
+    (previous_push, previous), previous_falls, solves = start or (0.0, None), False, 0
     pending = list(rungs)
     halvings, limit_passed, grid, memos = 0, False, set(rungs), {}  # memos: best_of's, by push
     started, done = time.perf_counter(), 0
