@@ -107,6 +107,7 @@ def written(tmp_path_factory):
     from pinbal.model.body import load_body
     from pinbal.settings import QUICK
     from pinbal.solvers.boxddp import Guess, solve
+    from pinbal.study import library_file
     from pinbal.study.layout import task_dir
     from pinbal.study.library import Entry, Library, exchange
 
@@ -129,7 +130,7 @@ def written(tmp_path_factory):
     library = exchange(Library(body, 1, {5.0: Entry(5.0, first, solve(first, lqr_guess(first)), "lqr plan", True),
                                          10.0: Entry(10.0, second, unsolved, "unsolved", True)}, settings=tiny))
     assert library.log, "the exchange improved nothing: exchange_log.json's improvements go untested"
-    reproduction.save_library(task_dir(out / "rep", "one_link", 1.0, 1), library)
+    library_file.save_library(task_dir(out / "rep", "one_link", 1.0, 1), library)
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(reproduction, "QUICK", tiny)
         reproduction.reproduce(out / "rep", quick=True, jobs=1, progress_bar=False, figures=False,

@@ -164,7 +164,7 @@ def test_a_fall_found_from_a_far_plan_is_probed_again_from_the_nearest_one(monke
 
     import pinbal.study.threshold as threshold
 
-    def stand_in(body, push, controller, settings, report, jobs, sensing, true_body, start):
+    def stand_in(body, push, controller, settings, report, jobs, sensing, true_body, start, library):
         below = 0.0 if start is None else start[0]
         falls = push > 10.3 or (push > 7.5 and push - below > 1.0)
         summary = types.SimpleNamespace(push=push, falls=falls)

@@ -328,6 +328,13 @@ def build_library(
     return exchange(library, engine, progress, report)
 
 
+def library_policy(library: Library, push: float, leave_out: bool = False) -> LibraryPolicy:
+    """The policy over all of ``library``'s trajectories, or (``leave_out``) over all but those of
+    ``push`` itself: how well the library generalises to a push it has not solved."""
+    kept = [e.solution for p, e in library.entries.items() if not (leave_out and abs(p - push) <= 1e-9)]
+    return LibraryPolicy(library.body, kept)
+
+
 class LibraryPolicy:
     """Nearest-knot local linear policy over the library trajectories (see module docstring)."""
 
@@ -353,3 +360,10 @@ class LibraryPolicy:
         j = self.nearest(x)
         self.chosen.append(j)
         return self.us[j] + self.K[j] @ (x - self.xs[j])
+
+    def gains(self, chosen: list[int], steps: int) -> np.ndarray:
+        """The (steps, n, 2n) gains of a loop whose last len(chosen) torques came from the knots
+        ``chosen``, in turn; zero for the steps before (a delay's, when no torque acts)."""
+        gains = np.zeros((steps, *self.K.shape[1:]))
+        gains[steps - len(chosen):] = self.K[chosen]
+        return gains

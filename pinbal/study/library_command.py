@@ -24,7 +24,8 @@ from pinbal.model.body import load_body
 from pinbal.settings import BalanceSettings
 from pinbal.study.layout import task_dir
 from pinbal.study.library import Step, body_key, build_library, grid_pushes
-from pinbal.study.reproduce import advance, load_library, push_bar, save_library
+from pinbal.study.library_file import load_library, save_library
+from pinbal.study.reproduce import advance, push_bar
 
 
 def write_libraries(body_name: str, foot: float, directions: tuple[int, ...], settings: BalanceSettings, seed: int,

@@ -26,10 +26,11 @@ from pinbal.push_shape import IMPULSE
 from pinbal.settings import DEFAULT, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import violation
 from pinbal.solvers.boxddp import Solution
+from pinbal.study.controller_names import CONTROLLERS, LIBRARY_CONTROLLERS
+from pinbal.study.library import LibraryPolicy, library_policy
+from pinbal.study.library_file import find_library
 from pinbal.study.summary import Summary, summarise
 from pinbal.study.trajectory_file import write_trajectory
-
-CONTROLLERS = ("ddp", "lqr")
 
 
 @dataclass(frozen=True)
@@ -47,34 +48,38 @@ class Run:
 def run_push(
     body: Body, push: float, controller: str = "ddp", settings: BalanceSettings = DEFAULT,
     report: Report = SILENT, jobs: int = 1, sensing: Sensing = IDEAL, true_body: Body | None = None,
-    start: tuple[float, Solution] | None = None,
+    start: tuple[float, Solution] | None = None, library: Path | None = None,
 ) -> Run:
-    """Solve (ddp, on ``jobs`` processes) or not (lqr), then simulate the controller on the
-    nonlinear model; ``report`` gets the solve's lines and live status (``pinbal.control.optimize.Report``).
+    """Solve (ddp, on ``jobs`` processes) or not (lqr, or the nearest-knot policy of the library
+    that ``pinbal library`` wrote under the folder ``library``: ``library_loo`` without the push's
+    own trajectory), then simulate the controller on the nonlinear model; ``report`` gets the
+    solve's lines and live status (``pinbal.control.optimize.Report``).
     ``sensing``: the loop's delay and noise (``pinbal.control.sensing``; with ``predict`` and a delay,
     ddp's plan is the delay-aware one, ``settings.plan_delay``); ``true_body``: the body the
     simulation runs on, when it is not ``body`` (``pinbal.model.model_error``); ``start``: ddp's
     ladder climbs from this balanced (push, plan) of the same settings (``solve_push``)."""
     started = time.perf_counter()
-    problem, law, gains, details, plan = _controller(body, push, controller, settings, report, jobs, sensing, start)
+    problem, law, gains, details, plan = _controller(body, push, controller, settings, report, jobs, sensing, start,
+                                                     library)
     return replace(_closed_loop(problem, controller, law, gains, details, sensing, true_body, started), plan=plan)
 
 
 def run_trials(
     body: Body, push: float, controller: str, settings: BalanceSettings, sensing: Sensing, trials: int,
     report: Report = SILENT, jobs: int = 1, true_body: Body | None = None,
-    start: tuple[float, Solution] | None = None,
+    start: tuple[float, Solution] | None = None, library: Path | None = None,
 ) -> tuple[list[Summary], Optimum | None]:
     """``run_push``'s summaries of ``trials`` closed loops of one controller (one plan), behind
     ``sensing`` with the noise seeds ``sensing.seed``, ``sensing.seed`` + 1, ..., and ddp's plan."""
     started = time.perf_counter()
-    problem, law, gains, details, plan = _controller(body, push, controller, settings, report, jobs, sensing, start)
+    problem, law, gains, details, plan = _controller(body, push, controller, settings, report, jobs, sensing, start,
+                                                     library)
     return [_closed_loop(problem, controller, law, gains, details, replace(sensing, seed=sensing.seed + trial),
                          true_body, started).summary for trial in range(trials)], plan
 
 
 def _controller(body: Body, push: float, controller: str, settings: BalanceSettings, report: Report, jobs: int,
-                sensing: Sensing, start: tuple[float, Solution] | None):
+                sensing: Sensing, start: tuple[float, Solution] | None, library: Path | None):
     """(the push's problem, the law, its gains, the summary's details, ddp's plan) of ``run_push``."""
     check_push(push)
     problem = BalanceProblem(body, push, settings)  # the push's own: its cost and horizon summarise the loop
@@ -93,6 +98,12 @@ def _controller(body: Body, push: float, controller: str, settings: BalanceSetti
     elif controller == "lqr":
         gains = np.broadcast_to(-problem.lqr.gain, (problem.horizon, body.nq, 2 * body.nq))
         law, details, optimum = linear_controller(problem.lqr.gain), {"iterations": 0}, None
+    elif controller in LIBRARY_CONTROLLERS:
+        if library is None:
+            raise InputError(f"--controller {controller} needs --library OUT, the folder pinbal library wrote")
+        law = library_policy(find_library(library, body, 1 if push > 0 else -1, settings), push,
+                             leave_out=controller == "library_loo")
+        gains, details, optimum = None, {"iterations": 0, "library_trajectories": law.trajectories}, None
     else:
         raise InputError(f"controller must be one of {CONTROLLERS}")
     if settings.push_shape != IMPULSE:
@@ -104,7 +115,11 @@ def _closed_loop(problem: BalanceProblem, controller: str, law: Controller, gain
                  true_body: Body | None, started: float) -> Run:
     """The law's closed loop behind ``sensing`` on ``true_body``, summarised (``run_push``)."""
     loop = ClosedLoop(problem, law, sensing, true_body)
+    first = len(law.chosen) if isinstance(law, LibraryPolicy) else 0
     sim = loop.simulate()
+    if isinstance(law, LibraryPolicy):  # the gains of the knots this loop chose
+        chosen = law.chosen[first:]
+        gains, details = law.gains(chosen, problem.horizon), dict(details, distinct_knots_used=len(set(chosen)))
     details = dict(details, **({} if sensing.ideal else sensing.as_dict()))
     if true_body is not None:
         details["true_body"] = true_body.name

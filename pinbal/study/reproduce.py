@@ -40,20 +40,19 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 from tqdm import tqdm
 
 from pinbal.control.problem import BalanceProblem
 from pinbal.control.simulate import Controller, Simulation, falls, feedback_controller, linear_controller
 from pinbal.engine import SERIAL, Engine, make_engine, running
 from pinbal.files import atomic_write, remove_partial_files, write_json
-from pinbal.model.body import BUILT_IN_BODIES, Body, load_body
+from pinbal.model.body import BUILT_IN_BODIES, load_body
 from pinbal.settings import DEFAULT, QUICK, BalanceSettings
 from pinbal.solvers.augmented_lagrangian import violation
-from pinbal.solvers.boxddp import Solution
 from pinbal.study.claims import write_claims
 from pinbal.study.layout import body_label, direction_label, push_name, task_dir
-from pinbal.study.library import Entry, Library, LibraryPolicy, Step, body_key, build_library, grid_pushes, unreported
+from pinbal.study.library import Library, Step, body_key, build_library, grid_pushes, library_policy, unreported
+from pinbal.study.library_file import load_library, save_library
 from pinbal.study.one_push import ClosedLoop
 from pinbal.study.summary import SUMMARY_FIELDS, summarise
 from pinbal.study.trajectory_file import read_trajectory, write_trajectory
@@ -77,50 +76,6 @@ def _read_summary(path: Path) -> dict | None:
 def _write_summary(path: Path, summary: dict, sim) -> None:
     atomic_write(path.with_suffix(".npz"), lambda tmp: write_trajectory(tmp, sim, summary))
     write_json(path, summary)
-
-
-def save_library(folder: Path, library: Library, seed: int = 0) -> None:
-    """folder/library.npz (the trajectories by push, the settings and random-start seed) and
-    folder/exchange_log.json (the improvements and the solves by step), atomically."""
-    pushes = sorted(library.entries, key=abs)
-    entries = [library.entries[p] for p in pushes]
-
-    def write_npz(tmp: Path) -> None:
-        with open(tmp, "wb") as stream:
-            np.savez(
-                stream, pushes=np.array(pushes), on_grid=np.array([e.on_grid for e in entries]),
-                seeds=np.array([e.seed for e in entries]), costs=np.array([e.solution.cost for e in entries]),
-                xs=np.stack([e.solution.xs for e in entries]), us=np.stack([e.solution.us for e in entries]),
-                K=np.stack([e.solution.K for e in entries]), sweeps=np.array(library.sweeps),
-                settings=np.array(repr(library.settings)), seed=np.array(seed),
-            )
-    atomic_write(folder / "library.npz", write_npz)
-    write_json(folder / "exchange_log.json", {"sweeps": library.sweeps, "improvements": library.log,
-                                              "solves": library.solves})
-
-
-def load_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT, seed: int = 0) -> Library | None:
-    """The library ``save_library`` wrote, or None when it is missing, corrupt, has a diverged
-    trajectory or was built with other settings or another seed."""
-    try:
-        log = json.loads((folder / "exchange_log.json").read_text())
-        with np.load(folder / "library.npz") as data:
-            if str(data["settings"]) != repr(settings) or int(data["seed"]) != seed:
-                return None
-            if not np.all(np.isfinite(data["xs"])):
-                return None  # a library with a diverged trajectory (an older pinbal adopted them)
-            entries = {}
-            for i, push in enumerate(data["pushes"].tolist()):
-                xs, us, K = data["xs"][i], data["us"][i], data["K"][i]
-                solution = Solution(xs=xs, us=us, k=np.zeros_like(us), K=K, Vx=np.empty(0), Vxx=np.empty(0),
-                                    cost=float(data["costs"][i]), iterations=0, converged=True, reason="cached")
-                problem = BalanceProblem(body, push, settings, start=xs[0])
-                entries[push] = Entry(push, problem, solution,
-                                      str(data["seeds"][i]), bool(data["on_grid"][i]))
-        direction = int(np.sign(next(iter(entries))))
-        return Library(body, direction, entries, log["improvements"], int(log["sweeps"]), settings, log["solves"])
-    except Exception:
-        return None
 
 
 # ---------------------------------------------------------------- one task
@@ -191,10 +146,7 @@ def _library_controller(problem: BalanceProblem, controller: str, library: Libra
                "plan_violation": violation(problem, solution.xs, solution.us)}
     if controller == "ddp":
         return feedback_controller(solution.xs, solution.us, solution.K), details
-    if controller == "library":
-        return LibraryPolicy(body, [e.solution for e in library.entries.values()]), details
-    # leave-one-out: the push's own trajectory is not in the library
-    return LibraryPolicy(body, [e.solution for p, e in library.entries.items() if abs(p - push) > 1e-9]), details
+    return library_policy(library, push, leave_out=controller == "library_loo"), details
 
 
 def _run_task_star(task, out, settings, engine, report=unreported):

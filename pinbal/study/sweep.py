@@ -14,7 +14,9 @@ The parameters (``PARAMETERS``), each a change of the push, the loop or the body
   controllers made for the nominal body;
 - ``foot-scale``: the body's foot and ankle torque.
 
-A controller is ``ddp`` or ``lqr``, with ``-aware`` the delay-aware variant (``--predict``). A body of
+A controller is ``ddp``, ``lqr``, ``library`` or ``library_loo`` (the policies of the trajectory
+libraries under the folder ``library``, as ``pinbal library`` wrote them), with ``-aware`` the
+delay-aware variant (``--predict``). A body of
 one joint on the box support has its exact bound at every value (``pinbal.model.one_joint_bound``:
 of the simulated body, with the delay and the push's shape).
 """
@@ -31,10 +33,13 @@ from pinbal.files import write_json
 from pinbal.model.body import Body, load_body
 from pinbal.push_shape import PushShape
 from pinbal.settings import BalanceSettings
+from pinbal.study.controller_names import CONTROLLERS as BASE_CONTROLLERS
+from pinbal.study.controller_names import LIBRARY_CONTROLLERS
+from pinbal.study.library_file import find_library
 
 PARAMETERS = {"duration": "s", "delay": "ms", "noise": "rad", "site-height": "m", "angle": "degrees",
               "mass-scale": "", "foot-scale": ""}
-CONTROLLERS = ("ddp", "lqr", "ddp-aware", "lqr-aware")
+CONTROLLERS = BASE_CONTROLLERS + tuple(f"{c}-aware" for c in BASE_CONTROLLERS)
 VELOCITY_NOISE = 10.0  # rad/s of velocity noise per rad of angle noise
 
 
@@ -55,6 +60,7 @@ class Sweep:
     largest: float = 80.0
     trials: int = 20
     seed: int = 0
+    library: str | None = None  # the folder of the library controllers' libraries
 
     def __post_init__(self):
         if self.parameter not in PARAMETERS:
@@ -64,8 +70,13 @@ class Sweep:
         unknown = [c for c in self.controllers if c not in CONTROLLERS]
         if unknown or not self.controllers:
             raise InputError(f"--controllers: each one of {', '.join(CONTROLLERS)} (not {', '.join(unknown)})")
+        uses_library = any(c.removesuffix("-aware") in LIBRARY_CONTROLLERS for c in self.controllers)
+        if uses_library != (self.library is not None):
+            raise InputError(f"--library goes with the controllers {', '.join(LIBRARY_CONTROLLERS)}, and they need it")
         for value in self.values:  # every value checked before any task runs
-            self.point(load_body(self.body, self.foot_scale), value, self.controllers[0])
+            body, settings = self.point(load_body(self.body, self.foot_scale), value, self.controllers[0])[:2]
+            for direction in self.directions if uses_library else ():
+                find_library(Path(self.library), body, direction, settings)
 
     def tasks(self) -> list[tuple[float, str, int]]:
         """(value, controller, direction) of every threshold, in the order of the table."""
@@ -136,7 +147,8 @@ def sweep_point(sweep: Sweep, value: float, controller: str, direction: int, out
     started = time.perf_counter()
     body, settings, sensing, true_body = sweep.point(load_body(sweep.body, sweep.foot_scale), value, controller)
     found = find_threshold(body, controller.removesuffix("-aware"), direction, settings, sweep.tolerance,
-                           sweep.largest, sensing=sensing, true_body=true_body, trials=sweep.trials_at(sensing))
+                           sweep.largest, sensing=sensing, true_body=true_body, trials=sweep.trials_at(sensing),
+                           library=None if sweep.library is None else Path(sweep.library))
     bounded = (true_body or body).nq == 1 and settings.support == "box"
     bound = one_joint_bound(true_body or body, direction, delay_steps=sensing.delay_steps(settings.time_step),
                             shape=settings.push_shape) if bounded else None

@@ -30,7 +30,11 @@ def _numbers(text: str) -> tuple[float, ...]:
                    "along --site-link), angle (degrees), mass-scale (of the simulated body), foot-scale.")
 @click.option("--values", required=True, help="The parameter's values, comma-separated.")
 @click.option("--controllers", default="ddp,lqr", show_default=True,
-              help=f"Comma-separated, of {', '.join(CONTROLLERS)} (-aware: the delay-aware variant, --predict).")
+              help=f"Comma-separated, of {', '.join(CONTROLLERS)} (-aware: the delay-aware variant, --predict; "
+                   "library, library_loo: the policies of the libraries in --library).")
+@click.option("--library", "library_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="With a library controller: the folder pinbal library (or reproduce) wrote its libraries in; "
+                   "each direction's and foot's is used.")
 @click.option("--direction", type=click.Choice(("forward", "backward", "both")), default="both", show_default=True)
 @click.option("--profile", type=click.Choice(PROFILES), default="rect", show_default=True,
               help="The force's shape of a push that lasts (--param duration).")
@@ -48,8 +52,8 @@ def _numbers(text: str) -> tuple[float, ...]:
               help="local, a process pool of --jobs workers; ray, Ray tasks. Same results either way.")
 @click.option("--address", default=None, help="A running Ray cluster's address (with --engine ray).")
 @click.option("--no-figure", is_flag=True, help="Skip sweep.png.")
-def sweep(body_name, foot_scale, parameter, values, controllers, direction, profile, site_link, support, tolerance,
-          largest, trials, seed, out_dir, jobs, engine, address, no_figure):
+def sweep(body_name, foot_scale, parameter, values, controllers, library_dir, direction, profile, site_link, support,
+          tolerance, largest, trials, seed, out_dir, jobs, engine, address, no_figure):
     """Thresholds swept over one parameter, with their figure.
 
     For every value, controller and direction, pinbal threshold's bracket (grid, then bisection to
@@ -63,6 +67,7 @@ def sweep(body_name, foot_scale, parameter, values, controllers, direction, prof
       pinbal sweep --body two_link --param delay --values 0,50,100,150,200 --controllers ddp,ddp-aware,lqr,lqr-aware
       pinbal sweep --body one_link --param mass-scale --values 0.8,0.9,1,1.1,1.2 --direction forward
       pinbal sweep --body two_link --param noise --values 0,0.002,0.005 --controllers lqr --trials 20
+      pinbal sweep --body two_link --param delay --values 0,50,100 --controllers library,library-aware --library rep
     """
     from tqdm import tqdm
 
@@ -72,7 +77,7 @@ def sweep(body_name, foot_scale, parameter, values, controllers, direction, prof
     try:
         plan = Sweep(body_name, foot_scale, parameter, _numbers(values), tuple(c.strip() for c in controllers.split(",")),
                      {"forward": (1,), "backward": (-1,), "both": (1, -1)}[direction], profile, site_link, support,
-                     tolerance, largest, trials, seed)
+                     tolerance, largest, trials, seed, None if library_dir is None else str(library_dir.resolve()))
         tasks = plan.tasks()
         workers = jobs or os.cpu_count() or 1
         run = make_engine(engine, workers if engine == "ray" else min(workers, len(tasks)), address)

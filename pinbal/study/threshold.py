@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 from pinbal.control.optimize import SILENT, Report
@@ -92,18 +93,19 @@ def find_threshold(body: Body, controller: str = "ddp", direction: int = 1, sett
                    tolerance: float = 0.05, largest: float = 50.0, on_probe: Callable[[Summary], None] | None = None,
                    report: Report = SILENT, jobs: int = 1, sensing: Sensing = IDEAL,
                    true_body: Body | None = None, trials: int = 1,
-                   on_rate: Callable[[Rate], None] | None = None) -> Threshold:
+                   on_rate: Callable[[Rate], None] | None = None, library: Path | None = None) -> Threshold:
     """Bracket on the grid, then bisect to ``tolerance`` N s (module docstring); ``on_probe`` is
     told each probe's summary as it ends (``on_rate``, its trials' rate); ``report``, ``jobs``,
-    ``sensing`` and ``true_body`` are each probe's ``run_push``'s; ``trials`` > 1 noise seeds per
-    probe (module docstring)."""
+    ``sensing``, ``true_body`` and ``library`` are each probe's ``run_push``'s; ``trials`` > 1 noise
+    seeds per probe (module docstring)."""
     if direction not in (-1, 1):
         raise InputError(f"direction {direction}: 1 (forward) or -1 (backward)")
     if not (math.isfinite(tolerance) and tolerance > 0) or not (math.isfinite(largest) and largest > 0):
         raise InputError(f"--tolerance ({tolerance}) and --largest ({largest}) must be positive N s")
     if trials < 1 or (trials > 1 and sensing.noise == (0.0, 0.0)):
         raise InputError(f"--trials {trials}: at least 1, and more than 1 only with --noise (each trial a noise seed)")
-    probe = _Prober(body, controller, direction, settings, on_probe, report, jobs, sensing, true_body, trials, on_rate)
+    probe = _Prober(body, controller, direction, settings, on_probe, report, jobs, sensing, true_body, trials, on_rate,
+                    library)
     low, high, size = 0.0, None, settings.grid_step
     while size <= largest + 1e-9:
         if probe.falls(size):
@@ -133,10 +135,10 @@ class _Prober:
     next probe's ladder climbs (``climbed_from``: by size, the push each probe climbed from)."""
 
     def __init__(self, body, controller, direction, settings, on_probe, report, jobs, sensing, true_body, trials,
-                 on_rate):
+                 on_rate, library):
         self.body, self.controller, self.direction, self.settings = body, controller, direction, settings
         self.on_probe, self.on_rate, self.report, self.jobs = on_probe, on_rate, report, jobs
-        self.sensing, self.true_body, self.trials = sensing, true_body, trials
+        self.sensing, self.true_body, self.trials, self.library = sensing, true_body, trials, library
         self.probes: list[Summary] = []
         self.rates: list[Rate] = []
         self.neighbour: tuple[float, Solution] | None = None
@@ -148,11 +150,11 @@ class _Prober:
         self.climbed_from[size] = 0.0 if start is None else abs(start[0])
         arguments = (self.body, push, self.controller, self.settings)
         if self.trials == 1:
-            run = run_push(*arguments, self.report, self.jobs, self.sensing, self.true_body, start)
+            run = run_push(*arguments, self.report, self.jobs, self.sensing, self.true_body, start, self.library)
             summaries, plan = [run.summary], run.plan
         else:
             summaries, plan = run_trials(*arguments, self.sensing, self.trials, self.report, self.jobs, self.true_body,
-                                         start)
+                                         start, self.library)
         for summary in summaries:
             self.probes.append(summary)
             if self.on_probe is not None:

@@ -10,6 +10,7 @@ import click
 from pinbal.errors import InputError, PinbalError
 from pinbal.settings import SUPPORTS, BalanceSettings
 from pinbal.solvers.errors import SolverError
+from pinbal.study.controller_names import CONTROLLERS, LIBRARY_CONTROLLERS
 from pinbal.study.loop_options import loop_options, resolve_loop
 from pinbal.study.push_options import push_options, resolve_push
 
@@ -20,8 +21,13 @@ from pinbal.study.push_options import push_options, resolve_push
 @click.option("--foot-scale", type=float, default=1.0, show_default=True, help="Foot size relative to the URDF's.")
 @click.option("--direction", type=click.Choice(("forward", "backward")), default="forward", show_default=True,
               help="The push's direction: forward pushes +x.")
-@click.option("--controller", type=click.Choice(("ddp", "lqr")), default="ddp", show_default=True,
-              help="ddp: the optimum of pinbal solve; lqr: the LQR baseline of pinbal lqr.")
+@click.option("--controller", type=click.Choice(CONTROLLERS), default="ddp", show_default=True,
+              help="ddp: the optimum of pinbal solve; lqr: the LQR baseline of pinbal lqr; library: the "
+                   "nearest-knot policy of the trajectory library in --library; library_loo: the same without "
+                   "the push's own trajectory (a grid push's).")
+@click.option("--library", "library_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="With --controller library or library_loo: the folder pinbal library (or reproduce) wrote "
+                   "its libraries in (its --out); the body's, foot's and direction's is used.")
 @click.option("--tolerance", type=float, default=0.05, show_default=True,
               help="Width of the final bracket, N s.")
 @click.option("--largest", type=float, default=50.0, show_default=True,
@@ -38,8 +44,8 @@ from pinbal.study.push_options import push_options, resolve_push
                    "balances when 95 % of them do (each probe's share with its Wilson interval).")
 @push_options
 @loop_options
-def threshold(body_name, foot_scale, direction, controller, tolerance, largest, support, jobs, json_path, quiet,
-              trials, duration, profile, site, angle, **loop):
+def threshold(body_name, foot_scale, direction, controller, library_dir, tolerance, largest, support, jobs, json_path,
+              quiet, trials, duration, profile, site, angle, **loop):
     """The largest push a controller balances, bracketed and bisected.
 
     Probes the grid pushes (2.5 N s apart) in --direction until the first one falls, then halves
@@ -60,6 +66,7 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
       pinbal threshold --body one_link --delay 100 --predict  # the delay-aware optimum and its bound
       pinbal threshold --body two_link --duration 0.3 --profile half-sine --site torso@0.8
       pinbal threshold --body two_link --controller lqr --noise 0.002,0.02 --trials 20
+      pinbal threshold --body two_link --controller library --library reproduction --delay 50
     """
     from pinbal.files import write_json
     from pinbal.model.body import load_body
@@ -71,8 +78,9 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
         body = load_body(body_name, foot_scale)
         settings = BalanceSettings(support=support, push_shape=resolve_push(body, duration, profile, site, angle))
         sensing, true_body = resolve_loop(body, settings, **loop)
+        library = _library(library_dir, controller, body, sign, settings)
         found = find_threshold(body, controller, sign, settings, tolerance, largest, jobs=jobs, sensing=sensing,
-                               true_body=true_body, trials=trials, **_reporters(quiet, trials))
+                               true_body=true_body, trials=trials, library=library, **_reporters(quiet, trials))
         bound = _one_joint_bounds(body, sign, settings, sensing) if true_body is None else None
     except (PinbalError, SolverError) as error:
         click.echo(f"pinbal: error: {error}", err=True)
@@ -89,6 +97,18 @@ def threshold(body_name, foot_scale, direction, controller, tolerance, largest, 
         click.echo(json.dumps(result, indent=2))
     elif json_path is not None:
         write_json(json_path, result)
+
+
+def _library(folder: Path | None, controller: str, body, sign: int, settings: BalanceSettings) -> Path | None:
+    """--library, checked before any probe: given with a library controller only, the body's
+    library there readable (``pinbal.study.library_file.find_library``)."""
+    from pinbal.study.library_file import find_library
+
+    if (folder is None) != (controller not in LIBRARY_CONTROLLERS):
+        raise InputError(f"--library goes with --controller {' or '.join(LIBRARY_CONTROLLERS)}, and they need it")
+    if folder is not None:
+        find_library(folder, body, sign, settings)
+    return folder
 
 
 def _reporters(quiet: bool, trials: int) -> dict:
