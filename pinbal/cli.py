@@ -110,7 +110,7 @@ def _collections_paused():
 
 def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json_path, out_dir, quiet,
          debug=False, support="box", friction=DEFAULT.friction, jobs=1, duration=0.0, profile="rect", site=None,
-         angle=0.0, **loop):
+         angle=0.0, foresight="known", **loop):
     with _collections_paused():  # Pinocchio, numba and scipy: imported when a command runs
         from threadpoolctl import threadpool_limits
 
@@ -128,7 +128,7 @@ def _run(controller, body_name, push, foot_scale, horizon, velocity_weight, json
         _check_friction_needs_contact(support)
         body = load_body(body_name, foot_scale)
         settings = BalanceSettings(horizon=horizon, velocity_weight=velocity_weight, support=support,
-                                   friction=friction, push_shape=resolve_push(body, duration, profile, site, angle))
+                                   friction=friction, **resolve_push(body, duration, profile, site, angle, foresight))
         sensing, true_body = resolve_loop(body, settings, **loop)
         if not quiet:
             _notice_compiles([body] if true_body is None else [body, true_body], [controller], support)

@@ -37,6 +37,11 @@ BODY_SETTINGS = {  # the built-in bodies, urdf/<name>.urdf, and what each brings
 }
 BUILT_IN_BODIES = tuple(BODY_SETTINGS)
 SUPPORTS = ("box", "contact")  # how the foot meets the ground (BalanceSettings.support)
+# What the controllers know of a push that lasts (BalanceSettings.foresight): "known", its force (a ddp
+# plan starts at the onset with the force in its dynamics; a delay-aware prediction adds it); "reactive",
+# only what they sense (the plan and the predictions leave it out; it acts in the simulation alone).
+# An impulse acts through the state it leaves, which every controller senses: the same either way.
+FORESIGHTS = ("known", "reactive")
 
 
 @dataclass(frozen=True)
@@ -62,6 +67,7 @@ class BalanceSettings:
     friction: float = 0.8  # Coulomb coefficient of the foot on the ground, with the contact
     plan_delay: float = 0.0  # s: the plan's first torque acts this late after the push (a delay-aware plan)
     push_shape: PushShape = IMPULSE  # the push's duration, profile, site and angle (pinbal.push_shape)
+    foresight: str = "known"  # what the controllers know of a push that lasts (FORESIGHTS)
 
     def __post_init__(self):
         if not (math.isfinite(self.time_step) and self.time_step > 0.0):
@@ -78,6 +84,8 @@ class BalanceSettings:
         if self.push_shape.duration >= self.horizon:
             raise InputError(f"push duration {self.push_shape.duration:g} s must be shorter than the horizon "
                              f"({self.horizon:g} s)")
+        if self.foresight not in FORESIGHTS:
+            raise InputError(f"foresight '{self.foresight}' is not one of {', '.join(FORESIGHTS)}")
         if self.support != "box" and not self.push_shape.impulsive:
             raise InputError("a push that lasts is modelled on the box support only: its force would change the "
                              "ground wrench, which the contact support does not take in")

@@ -14,9 +14,11 @@ delay-aware plan (``settings.plan_delay`` D, ``pinbal.control.sensing``) starts 
 pushed body reaches after d = D / T steps at the standing torque, zero, and spans the rest of the
 horizon: no torque can act on the push before it is sensed.
 
-A push that lasts (``settings.push_shape``, ``pinbal.model.perturbation``) is known to the plan: it
-starts at the push's onset, upright at rest, and its dynamics carry the push's force at the knots
-it acts (``pinbal.model.push_force``; plan knot i is the push's step i + d).
+A push that lasts (``settings.push_shape``, ``pinbal.model.perturbation``) is known to the plan
+(``settings.foresight`` "known"): it starts at the push's onset, upright at rest, and its dynamics
+carry the push's force at the knots it acts (``pinbal.model.push_force``; plan knot i is the push's
+step i + d). A "reactive" problem leaves the force out (``push_force`` None): its plan is the
+standing one, and the push acts in the simulation alone.
 
 Support (``settings.support``): ``"box"`` (the paper's), the ankle torque bounded by its constant
 static CoP limit; or ``"contact"``, the foot as a real support (``pinbal.model.contact``): the centre of
@@ -60,7 +62,8 @@ class BalanceProblem(ConstrainedProblem):
                                    torque_weight=settings.torque_weight)
         self.lqr = upright_lqr(self.dynamics, self.criterion)
         self.coast = int(round(settings.plan_delay / dt))
-        self.push_force = PushForce.of(body, push, settings.push_shape, dt)
+        known = settings.foresight == "known"  # else the push is the simulation's alone (pinbal.settings.FORESIGHTS)
+        self.push_force = PushForce.of(body, push, settings.push_shape, dt) if known else None
         self.x0 = (self._coasted(pushed_state(body, push, settings.push_shape)) if start is None
                    else np.array(start, dtype=float))
         self.horizon = int(round(settings.horizon / dt)) - self.coast

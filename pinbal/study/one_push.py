@@ -107,7 +107,7 @@ def _controller(body: Body, push: float, controller: str, settings: BalanceSetti
     else:
         raise InputError(f"controller must be one of {CONTROLLERS}")
     if settings.push_shape != IMPULSE:
-        details.update(settings.push_shape.as_dict())
+        details.update(settings.push_shape.as_dict(), push_foresight=settings.foresight)
     return problem, law, gains, details, optimum
 
 
@@ -148,11 +148,11 @@ class ClosedLoop:
         """The closed loop with the joint stops, or without (does a stop save it?)."""
         problem, body, shape = self.problem, self.true_body, self.problem.settings.push_shape
         if body is None:
-            dynamics, x0, contact, push = problem.dynamics, problem.x0, problem.contact, problem.push_force
+            dynamics, x0, contact = problem.dynamics, problem.x0, problem.contact
         else:
             dynamics, x0 = Dynamics(body, problem.dt), pushed_state(body, problem.push, shape)
             contact = None if problem.contact is None else Contact(body, problem.contact.friction)
-            push = PushForce.of(body, problem.push, shape, problem.dt)
+        push = PushForce.of(body or problem.body, problem.push, shape, problem.dt)  # known to the law or not
         controller = sensed(self.law, self.sensing, problem.dynamics, problem.horizon, problem.u_lower,
                             problem.u_upper, problem.push_force)
         return simulate(dynamics, x0, controller, problem.horizon, stops=stops, contact=contact, push=push)

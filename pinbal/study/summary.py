@@ -72,6 +72,7 @@ class Summary:
     push_profile: str | None = None  # rect, half-sine
     push_site: str | None = None  # LINK@HEIGHT; None: the URDF's push link
     push_angle: float | None = None  # degrees above the horizontal
+    push_foresight: str | None = None  # known, reactive: what the controller knew of it (pinbal.settings.FORESIGHTS)
 
     def as_dict(self) -> dict:
         """The summary as a JSON object (a table row), in field order, details given only."""

@@ -61,6 +61,7 @@ class Sweep:
     trials: int = 20
     seed: int = 0
     library: str | None = None  # the folder of the library controllers' libraries
+    foresight: str = "known"  # what the controllers know of a push that lasts (pinbal.settings.FORESIGHTS)
 
     def __post_init__(self):
         if self.parameter not in PARAMETERS:
@@ -108,7 +109,7 @@ class Sweep:
             if not value > 0:
                 raise InputError(f"mass scale {value:g} must be positive")
             true_body = scaled_body(body, mass=value, length=1.0)
-        settings = BalanceSettings(support=self.support, push_shape=shape)
+        settings = BalanceSettings(support=self.support, push_shape=shape, foresight=self.foresight)
         if sensing.delay_steps(settings.time_step) * settings.time_step >= settings.horizon:
             raise InputError(f"delay {value:g} ms is not shorter than the horizon ({settings.horizon:g} s)")
         return body, settings, sensing, true_body

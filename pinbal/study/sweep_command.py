@@ -9,7 +9,7 @@ import click
 
 from pinbal.errors import InputError, PinbalError, Terminated
 from pinbal.push_shape import PROFILES
-from pinbal.settings import SUPPORTS
+from pinbal.settings import FORESIGHTS, SUPPORTS
 from pinbal.study.sweep import CONTROLLERS, PARAMETERS
 
 
@@ -38,6 +38,8 @@ def _numbers(text: str) -> tuple[float, ...]:
 @click.option("--direction", type=click.Choice(("forward", "backward", "both")), default="both", show_default=True)
 @click.option("--profile", type=click.Choice(PROFILES), default="rect", show_default=True,
               help="The force's shape of a push that lasts (--param duration).")
+@click.option("--foresight", type=click.Choice(FORESIGHTS), default="known", show_default=True,
+              help="What the controllers know of a push that lasts (as pinbal threshold's).")
 @click.option("--site-link", default=None, help="The link of --param site-height [default: the push link's].")
 @click.option("--support", type=click.Choice(SUPPORTS), default="box", show_default=True)
 @click.option("--tolerance", type=float, default=0.05, show_default=True, help="Each bracket's width, N s.")
@@ -52,8 +54,8 @@ def _numbers(text: str) -> tuple[float, ...]:
               help="local, a process pool of --jobs workers; ray, Ray tasks. Same results either way.")
 @click.option("--address", default=None, help="A running Ray cluster's address (with --engine ray).")
 @click.option("--no-figure", is_flag=True, help="Skip sweep.png.")
-def sweep(body_name, foot_scale, parameter, values, controllers, library_dir, direction, profile, site_link, support,
-          tolerance, largest, trials, seed, out_dir, jobs, engine, address, no_figure):
+def sweep(body_name, foot_scale, parameter, values, controllers, library_dir, direction, profile, foresight, site_link,
+          support, tolerance, largest, trials, seed, out_dir, jobs, engine, address, no_figure):
     """Thresholds swept over one parameter, with their figure.
 
     For every value, controller and direction, pinbal threshold's bracket (grid, then bisection to
@@ -77,7 +79,8 @@ def sweep(body_name, foot_scale, parameter, values, controllers, library_dir, di
     try:
         plan = Sweep(body_name, foot_scale, parameter, _numbers(values), tuple(c.strip() for c in controllers.split(",")),
                      {"forward": (1,), "backward": (-1,), "both": (1, -1)}[direction], profile, site_link, support,
-                     tolerance, largest, trials, seed, None if library_dir is None else str(library_dir.resolve()))
+                     tolerance, largest, trials, seed, None if library_dir is None else str(library_dir.resolve()),
+                     foresight)
         tasks = plan.tasks()
         workers = jobs or os.cpu_count() or 1
         run = make_engine(engine, workers if engine == "ray" else min(workers, len(tasks)), address)

@@ -45,7 +45,7 @@ from pinbal.study.push_options import push_options, resolve_push
 @push_options
 @loop_options
 def threshold(body_name, foot_scale, direction, controller, library_dir, tolerance, largest, support, jobs, json_path,
-              quiet, trials, duration, profile, site, angle, **loop):
+              quiet, trials, duration, profile, site, angle, foresight, **loop):
     """The largest push a controller balances, bracketed and bisected.
 
     Probes the grid pushes (2.5 N s apart) in --direction until the first one falls, then halves
@@ -76,7 +76,7 @@ def threshold(body_name, foot_scale, direction, controller, library_dir, toleran
     sign = 1 if direction == "forward" else -1
     try:
         body = load_body(body_name, foot_scale)
-        settings = BalanceSettings(support=support, push_shape=resolve_push(body, duration, profile, site, angle))
+        settings = BalanceSettings(support=support, **resolve_push(body, duration, profile, site, angle, foresight))
         sensing, true_body = resolve_loop(body, settings, **loop)
         library = _library(library_dir, controller, body, sign, settings)
         found = find_threshold(body, controller, sign, settings, tolerance, largest, jobs=jobs, sensing=sensing,

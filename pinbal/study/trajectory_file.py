@@ -60,7 +60,7 @@ class Trajectory:
 
 
 LOOP_KEYS = ("delay", "noise", "noise_seed", "predict", "true_body")
-SHAPE_KEYS = ("push_duration", "push_profile", "push_site", "push_angle")
+SHAPE_KEYS = ("push_duration", "push_profile", "push_site", "push_angle", "push_foresight")
 
 
 def write_trajectory(path: Path, sim: Simulation, summary: dict, gains: np.ndarray | None = None) -> None:
