@@ -75,7 +75,7 @@ def test_threshold_takes_the_library_and_says_it_in_its_json(out):
                                       str(out), "--delay", "30", "--tolerance", "0.2", "--json", "-", "--quiet"])
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
-    assert data["controller"] == "library" and data["delay"] == 0.03
+    assert data["controller"] == "library" and data["delay"] == 0.03 and data["library"] == str(out.resolve())
     assert data["balanced"] <= data["one_joint_bound"]
     assert all(p["library_trajectories"] == 3 and p["delay"] == 0.03 for p in data["probes"])
 

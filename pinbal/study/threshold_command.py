@@ -88,7 +88,9 @@ def threshold(body_name, foot_scale, direction, controller, library_dir, toleran
     result = {"body": body.source, "foot_scale": foot_scale, "support": support, "tolerance": tolerance,
               **({} if sensing.ideal else sensing.as_dict()),
               **({} if true_body is None else {"true_body": true_body.name}),
-              **({} if settings.push_shape == IMPULSE else settings.push_shape.as_dict()),
+              **({} if settings.push_shape == IMPULSE else
+                 dict(settings.push_shape.as_dict(), push_foresight=settings.foresight)),
+              **({} if library is None else {"library": str(library.resolve())}),
               "one_joint_bound": None if bound is None else bound[0],
               "one_joint_braking_and_holding": None if bound is None else bound[1], **found.as_dict()}
     to_stdout = json_path is not None and str(json_path) == "-"
