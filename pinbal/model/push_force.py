@@ -46,7 +46,7 @@ class PushForce:
     def add_to_jacobians(self, first: int, qs: np.ndarray, fx: np.ndarray, fu: np.ndarray) -> None:
         """fx += the force's term (module docstring) at the knots i of qs, step first + i; fu holds
         (T^2 M^-1; T M^-1) there, the free step's."""
-        n = qs.shape[1]
-        for i in range(max(0, -first), min(len(qs), self.knots - first)):
-            dQ = self.site.torque_jacobian(qs[i], self.forces[first + i])
-            fx[i, :, :n] += fu[i] @ dQ
+        n, begin, end = qs.shape[1], max(0, -first), min(len(qs), self.knots - first)
+        if begin < end:
+            dQ = self.site.torque_jacobians(qs[begin:end], self.forces[first + begin:first + end])
+            fx[begin:end, :, :n] += fu[begin:end] @ dQ

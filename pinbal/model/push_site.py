@@ -12,8 +12,8 @@ and origins o_j,
 
     d^2 p / dq_j dq_k = w_j x (w_k x (p - o_k)),
 
-so dQ/dq [j, k] = f . w_j x (w_k x r_k) = (f . w_k)(w_j . r_k) - (f . r_k)(w_j . w_k), r_k = p - o_k,
-for j <= k (symmetric), and 0 off the path.
+so dQ/dq [j, k] = f . w_j x (w_k x r_k) = (f x w_j) . J_k, r_k = p - o_k and J_k = w_k x r_k the
+Jacobian's column, for j <= k (symmetric), and 0 off the path.
 """
 from __future__ import annotations
 
@@ -83,14 +83,16 @@ class Site:
 
     def torque_jacobian(self, q: np.ndarray, force: np.ndarray) -> np.ndarray:
         """dQ/dq (n, n) of Q = J(q)^T f at fixed f (module docstring)."""
-        axes = self._kinematics(q)[3:, self.columns]  # w_k of the path's joints, world
-        p = self.data.oMf[self.frame].translation
-        levers = p[:, None] - np.array([self.data.oMi[k].translation for k in self.path]).T  # r_k
-        terms = (axes.T @ levers) * (force @ axes)[None] - (axes.T @ axes) * (force @ levers)[None]  # [j, k]
-        upper = np.triu(terms)
-        derivative = np.zeros((self.n, self.n))
-        derivative[np.ix_(self.columns, self.columns)] = upper + np.triu(upper, 1).T
-        return derivative
+        return self.torque_jacobians(q[None], force[None])[0]
+
+    def torque_jacobians(self, qs: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """dQ/dq (K, n, n) at the configurations qs (K, n), of the forces (K, 3)."""
+        kinematics = np.array([self._kinematics(q)[:, self.columns] for q in qs])  # (K, 6, m), the path's
+        turned = np.cross(forces[:, None, :], kinematics[:, 3:].transpose(0, 2, 1))  # f x w_j (K, m, 3)
+        upper = np.triu(turned @ kinematics[:, :3])  # [j, k] = (f x w_j) . J_k, j <= k
+        derivatives = np.zeros((len(qs), self.n, self.n))
+        derivatives[np.ix_(range(len(qs)), self.columns, self.columns)] = upper + np.triu(upper, 1).transpose(0, 2, 1)
+        return derivatives
 
 
 def _site_frame(model: pin.Model, link: str, height: float) -> pin.Frame:
