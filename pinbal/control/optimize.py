@@ -296,6 +296,28 @@ def best_of(
     problem: BalanceProblem, previous: Solution | None, explore: bool, watch: Watch | None = None,
     pool: SolvePool | None = None, memo: dict | None = None,
 ) -> tuple[str, Solution, int]:
+    """The best of the seeds (``_best_seed``). When none balances within the bounds, the neighbour's
+    states are solved once more from the stiff first penalty STIFF_PENALTY, without its multipliers:
+    near a strategy's limit the usual soft start (or the neighbour's multipliers) lets the first
+    inner solve leave the bounds for a cheaper plan that violates them, and the later penalties
+    cannot bring it back, while a stiff start stays near the feasible neighbour (four-link, half
+    foot, +34.75 N s: from the +34.70 N s plan the soft start stalls 0.5 rad outside the bounds,
+    the stiff one reaches the transcription's optimum)."""
+    name, best, solves = _best_seed(problem, previous, explore, watch, pool, memo)
+    if previous is None or not any(rank(problem, best)[:2]):
+        return name, best, solves
+    [stiff] = warm_solves(problem, [states_guess(previous)], [None], problem.settings.refine_iterations,
+                          [_watched(watch, "refining the neighbour states guess from a stiff penalty")],
+                          [STIFF_PENALTY], pool)
+    if rank(problem, stiff) < rank(problem, best):
+        return "neighbour states, stiff", stiff, solves + 1
+    return name, best, solves + 1
+
+
+def _best_seed(
+    problem: BalanceProblem, previous: Solution | None, explore: bool, watch: Watch | None,
+    pool: SolvePool | None, memo: dict | None,
+) -> tuple[str, Solution, int]:
     """Screen the neighbour's guesses and the LQR (and, if ``explore``, the pulses when all
     fall), refine each one that does not fall to convergence (the best one when all fall, a few
     iterations only) and keep the best. Returns the winning seed, its solution and the number of

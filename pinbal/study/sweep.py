@@ -192,12 +192,15 @@ def draw(out: Path, sweep: Sweep, rows: list[dict]) -> Path:
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(figsize=(6.4, 4.2))
-    for controller in sweep.controllers:
-        for direction in sweep.directions:
-            mine = [r for r in rows if r["controller"] == controller and r["direction"] == direction]
-            label = controller + ("" if len(sweep.directions) == 1 else f", {'forward' if direction > 0 else 'backward'}")
-            style = "s--" if controller.endswith("-aware") else "o-"  # the delay-aware variants dashed
-            axes.plot([r["value"] for r in mine], [abs(r["balanced"] or 0.0) for r in mine], style, label=label)
+    lines = [(c, d) for c in sweep.controllers for d in sweep.directions]
+    bases = list(dict.fromkeys(c.removesuffix("-aware") + f"{d}" for c, d in lines))
+    for controller, direction in lines:  # a colour a controller and direction, its delay-aware variant dashed
+        mine = [r for r in rows if r["controller"] == controller and r["direction"] == direction]
+        label = controller + ("" if len(sweep.directions) == 1 else f", {'forward' if direction > 0 else 'backward'}")
+        style = "s--" if controller.endswith("-aware") else "o-"
+        colour = f"C{bases.index(controller.removesuffix('-aware') + f'{direction}') % 10}"
+        axes.plot([r["value"] for r in mine], [abs(r["balanced"] or 0.0) for r in mine], style, color=colour,
+                  label=label)
     for direction in sweep.directions:
         bound = [r for r in rows if r["bound"] is not None and r["direction"] == direction
                  and r["controller"] == sweep.controllers[0]]
