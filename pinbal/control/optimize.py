@@ -19,7 +19,10 @@ refines every one that does not fall (the cheapest when all fall), keeping the b
   the usual one another, 91.6604),
 - for every joint and both signs, a saturated torque pulse of PULSE_SECONDS followed by the LQR
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
-  above fall and the step can no longer be halved.
+  above fall and the step can no longer be halved,
+- last, when no seed above balances within the bounds, the neighbour's states solved again from
+  stiff first penalties without its multipliers (``best_of``: near a strategy's limit a soft
+  start leaves the bounds for a cheaper plan that breaks them, and does not come back).
 
 The rung's best feasible balance is then polished by ``shift_polish``: a bound met at a single
 knot pins a plan to that knot, and the neighbouring knots hold separate local optima that no
@@ -67,6 +70,7 @@ PULSE_SECONDS = 0.1
 MAX_HALVINGS = 3
 FEASIBLE = 1e-6  # rad: the largest bound violation of an accepted plan
 STIFF_PENALTY = 1e3  # the stiff start of the LQR plan's second screen
+NEIGHBOUR_STIFF_PENALTIES = (STIFF_PENALTY, 10 * STIFF_PENALTY)  # the last seed's starts (``best_of``)
 SHIFT_PENALTY = 1e5  # the first penalty of a shifted plan's solve (``shift_polish``)
 IMPROVEMENT = 1e-6  # relative: a shifted plan replaces the best when cheaper by more (the solves' noise)
 
@@ -297,21 +301,25 @@ def best_of(
     pool: SolvePool | None = None, memo: dict | None = None,
 ) -> tuple[str, Solution, int]:
     """The best of the seeds (``_best_seed``). When none balances within the bounds, the neighbour's
-    states are solved once more from the stiff first penalty STIFF_PENALTY, without its multipliers:
-    near a strategy's limit the usual soft start (or the neighbour's multipliers) lets the first
-    inner solve leave the bounds for a cheaper plan that violates them, and the later penalties
-    cannot bring it back, while a stiff start stays near the feasible neighbour (four-link, half
-    foot, +34.75 N s: from the +34.70 N s plan the soft start stalls 0.5 rad outside the bounds,
-    the stiff one reaches the transcription's optimum)."""
+    states are solved once more from each first penalty of NEIGHBOUR_STIFF_PENALTIES, without its
+    multipliers, for twice a refine's iterations: near a strategy's limit the usual soft start (or
+    the neighbour's multipliers) lets the first inner solve leave the bounds for a cheaper plan
+    that violates them, and the later penalties cannot bring it back, while a stiff start stays
+    near the feasible neighbour (four-link, half foot, +34.75 N s from the +34.70 N s plan: the
+    soft start stalls 0.5 rad outside the bounds, the stiff ones reach the transcription's
+    optimum; at +34.875 from +34.85, only the stiffer one does, in 611 iterations)."""
     name, best, solves = _best_seed(problem, previous, explore, watch, pool, memo)
     if previous is None or not any(rank(problem, best)[:2]):
         return name, best, solves
-    [stiff] = warm_solves(problem, [states_guess(previous)], [None], problem.settings.refine_iterations,
-                          [_watched(watch, "refining the neighbour states guess from a stiff penalty")],
-                          [STIFF_PENALTY], pool)
-    if rank(problem, stiff) < rank(problem, best):
-        return "neighbour states, stiff", stiff, solves + 1
-    return name, best, solves + 1
+    count = len(NEIGHBOUR_STIFF_PENALTIES)
+    stiff = warm_solves(problem, [states_guess(previous)] * count, [None] * count,
+                        2 * problem.settings.refine_iterations,
+                        [_watched(watch, f"refining the neighbour states guess from the penalty {p:g}")
+                         for p in NEIGHBOUR_STIFF_PENALTIES], list(NEIGHBOUR_STIFF_PENALTIES), pool)
+    candidate = min(stiff, key=lambda solution: rank(problem, solution))
+    if rank(problem, candidate) < rank(problem, best):
+        return "neighbour states, stiff", candidate, solves + count
+    return name, best, solves + count
 
 
 def _best_seed(
