@@ -184,17 +184,28 @@ def write_results(out: Path, sweep: Sweep, rows: list[dict]) -> None:
 
 
 def draw(out: Path, sweep: Sweep, rows: list[dict]) -> Path:
-    """OUT/sweep.png: |threshold| against the parameter (0 where no probed push balances), a line
-    per controller and direction (the delay-aware ones dashed), the one-joint bound where known."""
+    """OUT/sweep.png: the sweep's panel (``draw_panel``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(figsize=(6.4, 4.2))
+    draw_panel(axes, sweep, rows)
+    figure.tight_layout()
+    path = out / "sweep.png"
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def draw_panel(axes, sweep: Sweep, rows: list[dict]) -> None:
+    """|threshold| against the parameter on matplotlib ``axes`` (0 where no probed push
+    balances), a line per controller and direction (a colour each, the delay-aware variant
+    dashed), the one-joint bound where known."""
     lines = [(c, d) for c in sweep.controllers for d in sweep.directions]
     bases = list(dict.fromkeys(c.removesuffix("-aware") + f"{d}" for c, d in lines))
-    for controller, direction in lines:  # a colour a controller and direction, its delay-aware variant dashed
+    for controller, direction in lines:
         mine = [r for r in rows if r["controller"] == controller and r["direction"] == direction]
         label = controller + ("" if len(sweep.directions) == 1 else f", {'forward' if direction > 0 else 'backward'}")
         style = "s--" if controller.endswith("-aware") else "o-"
@@ -213,8 +224,3 @@ def draw(out: Path, sweep: Sweep, rows: list[dict]) -> Path:
     axes.set_title(f"{sweep.body}, foot x{sweep.foot_scale:g}")
     axes.grid(alpha=0.3)
     axes.legend(fontsize=8)
-    figure.tight_layout()
-    path = out / "sweep.png"
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
