@@ -302,12 +302,13 @@ def best_of(
 ) -> tuple[str, Solution, int]:
     """The best of the seeds (``_best_seed``). When none balances within the bounds, the neighbour's
     states are solved once more from each first penalty of NEIGHBOUR_STIFF_PENALTIES, without its
-    multipliers, for twice a refine's iterations: near a strategy's limit the usual soft start (or
-    the neighbour's multipliers) lets the first inner solve leave the bounds for a cheaper plan
-    that violates them, and the later penalties cannot bring it back, while a stiff start stays
-    near the feasible neighbour (four-link, half foot, +34.75 N s from the +34.70 N s plan: the
-    soft start stalls 0.5 rad outside the bounds, the stiff ones reach the transcription's
-    optimum; at +34.875 from +34.85, only the stiffer one does, in 611 iterations)."""
+    multipliers, for twice a refine's iterations, and the best taken if it balances within the
+    bounds: near a strategy's limit the usual soft start (or the neighbour's multipliers) lets the
+    first inner solve leave the bounds for a cheaper plan that violates them, and the later
+    penalties cannot bring it back, while a stiff start stays near the feasible neighbour
+    (four-link, half foot, +34.75 N s from the +34.70 N s plan: the soft start stalls 0.5 rad
+    outside the bounds, the stiff ones reach the transcription's optimum; at +34.875 from +34.85,
+    only the stiffer one does, in 611 iterations)."""
     name, best, solves = _best_seed(problem, previous, explore, watch, pool, memo)
     if previous is None or not any(rank(problem, best)[:2]):
         return name, best, solves
@@ -317,7 +318,7 @@ def best_of(
                         [_watched(watch, f"refining the neighbour states guess from the penalty {p:g}")
                          for p in NEIGHBOUR_STIFF_PENALTIES], list(NEIGHBOUR_STIFF_PENALTIES), pool)
     candidate = min(stiff, key=lambda solution: rank(problem, solution))
-    if rank(problem, candidate) < rank(problem, best):
+    if not any(rank(problem, candidate)[:2]):  # taken only when it balances within the bounds
         return "neighbour states, stiff", candidate, solves + count
     return name, best, solves + count
 
