@@ -36,3 +36,24 @@ def test_the_stiff_neighbour_seed_reaches_the_oracle_where_the_others_leave_the_
     assert oracle.success and not oracle.falls
     assert seed == "neighbour states, stiff" and not any(rank(problem, found)[:2])
     assert found.cost == pytest.approx(oracle.cost, rel=1e-4)
+
+
+def test_the_stiff_seed_is_taken_only_when_it_balances_within_the_bounds(monkeypatch):
+    """An infeasible stiff plan, cheaper or not, never replaces the seeds' best: that one's closed
+    loop may balance (its violation caught by a stop) where the cheaper one's falls."""
+    import pinbal.control.optimize as optimize
+
+    problem = BalanceProblem(load_body("two_link"), 10.0)
+    horizon, n = problem.horizon, 2
+    upright = Solution(xs=np.zeros((horizon + 1, 2 * n)), us=np.zeros((horizon, n)), k=np.zeros((horizon, n)),
+                       K=np.zeros((horizon, n, 2 * n)), Vx=np.empty(0), Vxx=np.empty(0), cost=5.0, iterations=1,
+                       converged=True, reason="stand-in")
+    beyond = upright.xs.copy()
+    beyond[1:, 1] = problem.body.q_upper[1] + 0.01  # the hip 0.01 rad past its bound: infeasible, standing
+    seeds = Solution(**{**upright.__dict__, "xs": beyond})
+    monkeypatch.setattr(optimize, "_best_seed", lambda *args: ("lqr plan", seeds, 4))
+    for stiff_cost, stiff_xs, taken in ((1.0, beyond, False), (9.0, upright.xs, True)):
+        stiff = Solution(**{**upright.__dict__, "xs": stiff_xs, "cost": stiff_cost})
+        monkeypatch.setattr(optimize, "warm_solves", lambda *args, stiff=stiff: [stiff, stiff])
+        name, found, solves = best_of(problem, upright, True)
+        assert (name == "neighbour states, stiff") is taken and (found is stiff) is taken and solves == 6
