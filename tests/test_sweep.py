@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 
@@ -91,3 +92,19 @@ def test_bad_input_is_one_line_status_2_and_nothing_written(tmp_path, arguments,
     assert result.returncode == 2, result.stderr
     assert len(result.stderr.splitlines()) == 1 and words in result.stderr, result.stderr
     assert not (tmp_path / "s").exists()
+
+
+def test_the_outputs_page_documents_every_sweep_and_row_key(tmp_path):
+    from pathlib import Path
+
+    folder = tmp_path / "s"
+    result = pinbal("sweep", "--body", "one_link", "--param", "delay", "--values", "0", "--controllers", "lqr",
+                    "--direction", "forward", "--jobs", "1", "--out", str(folder), "--no-figure")
+    assert result.returncode == 0, result.stderr
+    written = json.loads((folder / "sweep.json").read_text())
+    page = (Path(__file__).parents[1] / "docs" / "outputs.md").read_text()
+    section = page[page.index("## A sweep"):]
+    documented = set(re.findall(r"`([a-z_]+)`", section))
+    assert set(written) - {"sweep", "unit", "rows"} == set()
+    assert set(written["sweep"]) <= documented, set(written["sweep"]) - documented
+    assert set(written["rows"][0]) <= documented, set(written["rows"][0]) - documented
