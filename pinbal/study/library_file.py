@@ -97,9 +97,11 @@ def _read_found(out: Path, body: Body, direction: int, settings: BalanceSettings
     which = f"{body_label(body.source)} foot {body.foot_scale:g} {direction_label(direction)}"
     if not (folder / "library.npz").is_file():
         side = "forward" if direction > 0 else "backward"
+        build = (f"pinbal library {body.source} --foot-scale {body.foot_scale:g} --direction {side} --out {out}"
+                 if settings.support == "box" else f"pinbal reproduce --body {body.source} --support contact "
+                 f"--friction {settings.friction:g} --out {out}")
         raise InputError(f"--library {out}: no library of {which} ({settings.support} support) in {folder}; build it "
-                         f"with: pinbal library {body.source} --foot-scale {body.foot_scale:g} --direction {side} "
-                         f"--out {out}")
+                         f"with: {build}")
     try:
         return read_library(folder, body, settings)
     except (OSError, KeyError, ValueError) as error:
