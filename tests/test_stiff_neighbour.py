@@ -38,9 +38,11 @@ def test_the_stiff_neighbour_seed_reaches_the_oracle_where_the_others_leave_the_
     assert found.cost == pytest.approx(oracle.cost, rel=1e-4)
 
 
-def test_the_stiff_seed_is_taken_only_when_it_balances_within_the_bounds(monkeypatch):
-    """An infeasible stiff plan, cheaper or not, never replaces the seeds' best: that one's closed
-    loop may balance (its violation caught by a stop) where the cheaper one's falls."""
+def test_the_stiff_seed_is_tried_on_a_plan_that_stands_outside_the_bounds_and_taken_within_them(monkeypatch):
+    """The stiff seed is solved only when the seeds' best stands but breaks the bounds (not when it
+    falls: beyond a limit it would only cost time), and an infeasible stiff plan, cheaper or not,
+    never replaces that best: its closed loop may balance (the violation caught by a stop) where
+    the cheaper one's falls."""
     import pinbal.control.optimize as optimize
 
     problem = BalanceProblem(load_body("two_link"), 10.0)
@@ -48,12 +50,18 @@ def test_the_stiff_seed_is_taken_only_when_it_balances_within_the_bounds(monkeyp
     upright = Solution(xs=np.zeros((horizon + 1, 2 * n)), us=np.zeros((horizon, n)), k=np.zeros((horizon, n)),
                        K=np.zeros((horizon, n, 2 * n)), Vx=np.empty(0), Vxx=np.empty(0), cost=5.0, iterations=1,
                        converged=True, reason="stand-in")
-    beyond = upright.xs.copy()
-    beyond[1:, 1] = problem.body.q_upper[1] + 0.01  # the hip 0.01 rad past its bound: infeasible, standing
-    seeds = Solution(**{**upright.__dict__, "xs": beyond})
+    seeds = Solution(**{**upright.__dict__, "gap": 0.1})  # standing, infeasible (a gap left)
     monkeypatch.setattr(optimize, "_best_seed", lambda *args: ("lqr plan", seeds, 4))
-    for stiff_cost, stiff_xs, taken in ((1.0, beyond, False), (9.0, upright.xs, True)):
-        stiff = Solution(**{**upright.__dict__, "xs": stiff_xs, "cost": stiff_cost})
+    assert rank(problem, seeds)[:2] == (False, True)
+    for stiff_cost, stiff_gap, taken in ((1.0, 0.1, False), (9.0, 0.0, True)):
+        stiff = Solution(**{**upright.__dict__, "gap": stiff_gap, "cost": stiff_cost})
         monkeypatch.setattr(optimize, "warm_solves", lambda *args, stiff=stiff: [stiff, stiff])
         name, found, solves = best_of(problem, upright, True)
         assert (name == "neighbour states, stiff") is taken and (found is stiff) is taken and solves == 6
+    fallen = upright.xs.copy()
+    fallen[1:, 0] = 1.5  # the ankle at 1.5 rad: the body falls
+    fell = Solution(**{**upright.__dict__, "xs": fallen, "gap": 0.1})
+    assert rank(problem, fell)[0]
+    monkeypatch.setattr(optimize, "_best_seed", lambda *args: ("lqr", fell, 4))
+    name, _, solves = best_of(problem, upright, True)
+    assert (name, solves) == ("lqr", 4)  # no stiff solve

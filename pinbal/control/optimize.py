@@ -20,8 +20,8 @@ refines every one that does not fall (the cheapest when all fall), keeping the b
 - for every joint and both signs, a saturated torque pulse of PULSE_SECONDS followed by the LQR
   (seeds that open strategies LQR never tries, e.g. a hip flexion), screened only when the two
   above fall and the step can no longer be halved,
-- last, when no seed above balances within the bounds, the neighbour's states solved again from
-  stiff first penalties without its multipliers (``best_of``: near a strategy's limit a soft
+- last, when the best seed above stands but breaks the bounds, the neighbour's states solved again
+  from stiff first penalties without its multipliers (``best_of``: near a strategy's limit a soft
   start leaves the bounds for a cheaper plan that breaks them, and does not come back).
 
 The rung's best feasible balance is then polished by ``shift_polish``: a bound met at a single
@@ -300,17 +300,19 @@ def best_of(
     problem: BalanceProblem, previous: Solution | None, explore: bool, watch: Watch | None = None,
     pool: SolvePool | None = None, memo: dict | None = None,
 ) -> tuple[str, Solution, int]:
-    """The best of the seeds (``_best_seed``). When none balances within the bounds, the neighbour's
-    states are solved once more from each first penalty of NEIGHBOUR_STIFF_PENALTIES, without its
-    multipliers, for twice a refine's iterations, and the best taken if it balances within the
-    bounds: near a strategy's limit the usual soft start (or the neighbour's multipliers) lets the
-    first inner solve leave the bounds for a cheaper plan that violates them, and the later
-    penalties cannot bring it back, while a stiff start stays near the feasible neighbour
-    (four-link, half foot, +34.75 N s from the +34.70 N s plan: the soft start stalls 0.5 rad
-    outside the bounds, the stiff ones reach the transcription's optimum; at +34.875 from +34.85,
-    only the stiffer one does, in 611 iterations)."""
+    """The best of the seeds (``_best_seed``). When the best stands but breaks the bounds, the
+    neighbour's states are solved once more from each first penalty of NEIGHBOUR_STIFF_PENALTIES,
+    without its multipliers, for twice a refine's iterations, and the best taken if it balances
+    within the bounds (when every seed falls it is not tried: beyond a limit it only costs time).
+    Near a strategy's limit the usual soft start (or the neighbour's multipliers) lets the first
+    inner solve leave the bounds for a cheaper plan that violates them, and the later penalties
+    cannot bring it back, while a stiff start stays near the feasible neighbour (four-link, half
+    foot, +34.75 N s from the +34.70 N s plan: the soft start stalls 0.5 rad outside the bounds,
+    the stiff ones reach the transcription's optimum; at +34.875 from +34.85, only the stiffer one
+    does, in 611 iterations)."""
     name, best, solves = _best_seed(problem, previous, explore, watch, pool, memo)
-    if previous is None or not any(rank(problem, best)[:2]):
+    falling, infeasible, _ = rank(problem, best)
+    if previous is None or falling or not infeasible:  # only a plan that stands outside the bounds
         return name, best, solves
     count = len(NEIGHBOUR_STIFF_PENALTIES)
     stiff = warm_solves(problem, [states_guess(previous)] * count, [None] * count,
