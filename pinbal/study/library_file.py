@@ -67,13 +67,14 @@ def read_library(folder: Path, body: Body, settings: BalanceSettings = DEFAULT) 
             raise ValueError(f"its states have {xs_all.shape[-1]} numbers, {body.name}'s {2 * body.nq}")
         if not np.all(np.isfinite(xs_all)):
             raise ValueError("a trajectory diverged")
-        entries = {}
+        us_all, K_all, costs, seeds, on_grid = (data[key] for key in ("us", "K", "costs", "seeds", "on_grid"))
+        entries = {}  # each array read once: an npz reads a whole array at every data[key]
         for i, push in enumerate(data["pushes"].tolist()):
-            xs, us, K = xs_all[i], data["us"][i], data["K"][i]
+            xs, us, K = xs_all[i], us_all[i], K_all[i]
             solution = Solution(xs=xs, us=us, k=np.zeros_like(us), K=K, Vx=np.empty(0), Vxx=np.empty(0),
-                                cost=float(data["costs"][i]), iterations=0, converged=True, reason="cached")
+                                cost=float(costs[i]), iterations=0, converged=True, reason="cached")
             problem = BalanceProblem(body, push, settings, start=xs[0])
-            entries[push] = Entry(push, problem, solution, str(data["seeds"][i]), bool(data["on_grid"][i]))
+            entries[push] = Entry(push, problem, solution, str(seeds[i]), bool(on_grid[i]))
     direction = int(np.sign(next(iter(entries))))
     return Library(body, direction, entries, log["improvements"], int(log["sweeps"]), settings, log["solves"])
 
